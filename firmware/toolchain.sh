@@ -17,6 +17,8 @@ if [[ -f "$stamp" && -x "$prefix/bin/sdcc" && -f "$prefix/lib/pic14/libsdcc.lib"
 fi
 
 export DEBIAN_FRONTEND=noninteractive
+SUDO=""
+if [[ "$(id -u)" -ne 0 ]]; then SUDO="sudo"; fi
 need_install=()
 for tool in gpasm:gputils gplink:gputils gpsim:gpsim bison:bison flex:flex gcc:gcc g++:g++ make:make dpkg-source:dpkg-dev; do
     command -v "${tool%%:*}" >/dev/null || need_install+=("${tool##*:}")
@@ -24,25 +26,44 @@ done
 [[ -f /usr/include/boost/version.hpp ]] || need_install+=(libboost-dev)
 [[ -f /usr/include/zlib.h ]] || need_install+=(zlib1g-dev)
 if ((${#need_install[@]})); then
-    apt-get update -qq
-    apt-get install -y -qq "${need_install[@]}"
+    $SUDO apt-get update -qq
+    $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_install[@]}"
 fi
 
 mkdir -p "$tc"
 cd "$tc"
 src="$(ls -d sdcc-4.2.0* 2>/dev/null | head -n1 || true)"
 if [[ -z "$src" || ! -f "$src/configure" ]]; then
-    # apt-get source needs deb-src entries; add them (same mirror/suites as deb) if missing.
+    # apt-get source needs deb-src entries: mirror the machine's own deb entries for this release
+    # (its URIs and suites, whatever mirror it uses) as deb-src, when none exist yet.
     if ! grep -rqs '^Types:.*deb-src\|^deb-src' /etc/apt/sources.list /etc/apt/sources.list.d/; then
-        echo "toolchain: adding deb-src entries to /etc/apt/sources.list.d/alm-sheet-src.sources"
-        cat >/etc/apt/sources.list.d/alm-sheet-src.sources <<'SRC'
-Types: deb-src
-URIs: http://deb.debian.org/debian
-Suites: bookworm bookworm-updates
-Components: main
-Signed-By: /usr/share/keyrings/debian-archive-keyring.gpg
-SRC
-        apt-get update -qq
+        codename="$(. /etc/os-release && echo "${VERSION_CODENAME:-}")"
+        src_list="$(mktemp)"
+        if compgen -G "/etc/apt/sources.list.d/*.sources" >/dev/null; then
+            awk -v rel="$codename" '
+                BEGIN { RS = ""; ORS = "\n\n" }
+                /(^|\n)Types:[^\n]*deb/ && /(^|\n)Suites:[^\n]*/ && !/(^|\n)Enabled: *no/ {
+                    n = split($0, lines, "\n"); keep = 0; out = ""
+                    for (i = 1; i <= n; i++) {
+                        if (lines[i] ~ /^Types:/) lines[i] = "Types: deb-src"
+                        if (lines[i] ~ /^Suites:/ && (rel == "" || index(lines[i] " ", " " rel " ") || index(lines[i], " " rel "-"))) keep = 1
+                        if (lines[i] !~ /^#/) out = out lines[i] "\n"
+                    }
+                    if (keep) printf "%s\n", out
+                }' /etc/apt/sources.list.d/*.sources >>"$src_list"
+        fi
+        if [[ -f /etc/apt/sources.list ]]; then
+            grep -E '^deb[[:space:]]' /etc/apt/sources.list | grep -w -- "${codename:-.}" | sed 's/^deb[[:space:]]/deb-src /' \
+                >"$src_list.list" || true
+            [[ -s "$src_list.list" ]] && $SUDO cp "$src_list.list" /etc/apt/sources.list.d/alm-sheet-src.list
+        fi
+        if [[ -s "$src_list" ]]; then
+            $SUDO cp "$src_list" /etc/apt/sources.list.d/alm-sheet-src.sources
+            $SUDO chmod 644 /etc/apt/sources.list.d/alm-sheet-src.sources
+        fi
+        rm -f "$src_list" "$src_list.list"
+        echo "toolchain: added deb-src entries mirroring this machine's apt sources (alm-sheet-src)"
+        $SUDO apt-get update -qq
     fi
     apt-get source -qq sdcc=4.2.0+dfsg-1 || apt-get source -qq sdcc
     src="$(ls -d sdcc-4.2.0* | head -n1)"
