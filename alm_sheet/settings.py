@@ -47,6 +47,8 @@ class Settings:
 
     epsilon: float = 0.8  # factor of inertia, dimensionless, 0 < ε < 1
     gamma_f_per_kw: float = -1.5  # °F per kW, negative for cooling
+    outdoor_coupling: float = 1.0  # β, dimensionless, 0..1: weight of outdoor air (1: the paper)
+    heat_gain_f: float = 0.0  # g, °F: heat gain; the room relaxes toward β·Tout + g (0: the paper)
     p_min_kw: float = 0.0
     p_max_kw: float = 20.0  # the paper's 80,000 Btu/h unit
     ramp_kw_per_h: Optional[float] = None  # None: no ramp limit
@@ -95,6 +97,12 @@ class Settings:
                 f"gamma_f_per_kw must be negative for an air conditioner (cooling), got {self.gamma_f_per_kw}",
                 where("gamma_f_per_kw"),
             )
+        if not 0.0 <= self.outdoor_coupling <= 1.0:
+            raise InputError(f"outdoor_coupling must be between 0 and 1, got {self.outdoor_coupling}",
+                             where("outdoor_coupling"))
+        if not -200.0 <= self.heat_gain_f <= 200.0:  # a balance offset of tens of °F is normal; hundreds is a typo
+            raise InputError(f"heat_gain_f must be between -200 and 200 °F, got {self.heat_gain_f}",
+                             where("heat_gain_f"))
         if self.p_min_kw < 0:
             raise InputError(f"p_min_kw must be >= 0, got {self.p_min_kw}", where("p_min_kw"))
         if self.p_max_kw <= 0:

@@ -1,11 +1,16 @@
 """First-order room temperature model and the thermostat (inelastic) baseline.
 
-The model, as in the paper (Eq. 1)::
+The model, the paper's Eq. 1 generalized with an outdoor coupling β and a heat gain g::
 
-    T(k+1) = ε·T(k) + (1−ε)·(Tout(k) + γ·P(k))
+    T(k+1) = ε·T(k) + (1−ε)·(β·Tout(k) + γ·P(k) + g(k))
 
-with T in °F, P in kW, γ in °F/kW (negative: the AC cools) and ε the dimensionless factor of
-inertia. All functions are pure and work on numpy arrays, one entry per hour.
+with T in °F, P in kW, γ in °F/kW (negative: the AC cools), ε the dimensionless factor of
+inertia, β (0..1, dimensionless) the weight of outdoor air and g (°F, per hour or constant) the
+heat gain: with P = 0 the room relaxes toward the balance temperature β·Tout + g. β = 1, g = 0 is
+the paper's form exactly. Since β and g enter only through the *driving temperature*
+``Td(k) = β·Tout(k) + g(k)``, every function below takes Tout and (β, g) and the LP is unchanged
+in shape: ``Td`` replaces ``Tout``. All functions are pure and work on numpy arrays, one entry per
+hour.
 """
 
 from __future__ import annotations
@@ -15,12 +20,25 @@ from typing import Optional
 import numpy as np
 
 
-def next_temperature_f(temp_f, t_out_f, power_kw, epsilon, gamma_f_per_kw):
-    """T(k+1) from T(k), Tout(k) and P(k) (Eq. 1). Broadcasts over arrays."""
-    return epsilon * temp_f + (1.0 - epsilon) * (t_out_f + gamma_f_per_kw * power_kw)
+def driving_temperature_f(t_out_f, outdoor_coupling=1.0, heat_gain_f=0.0):
+    """Td(k) = β·Tout(k) + g(k) in °F: the temperature the room relaxes toward with the AC off.
+
+    ``heat_gain_f`` may be a scalar or one value per hour. With the defaults (β = 1, g = 0) this
+    returns Tout itself (bit for bit), so the paper's results are reproduced exactly.
+    """
+    if outdoor_coupling == 1.0 and np.all(np.asarray(heat_gain_f) == 0.0):
+        return np.asarray(t_out_f, dtype=float) if not np.isscalar(t_out_f) else float(t_out_f)
+    return outdoor_coupling * np.asarray(t_out_f, dtype=float) + np.asarray(heat_gain_f, dtype=float)
 
 
-def simulate_temperature_f(t_initial_f, t_out_f, power_kw, epsilon, gamma_f_per_kw):
+def next_temperature_f(temp_f, t_out_f, power_kw, epsilon, gamma_f_per_kw, outdoor_coupling=1.0, heat_gain_f=0.0):
+    """T(k+1) from T(k), Tout(k) and P(k): ε·T + (1−ε)·(β·Tout + γ·P + g). Broadcasts over arrays."""
+    drive = driving_temperature_f(t_out_f, outdoor_coupling, heat_gain_f)
+    return epsilon * temp_f + (1.0 - epsilon) * (drive + gamma_f_per_kw * power_kw)
+
+
+def simulate_temperature_f(t_initial_f, t_out_f, power_kw, epsilon, gamma_f_per_kw, outdoor_coupling=1.0,
+                           heat_gain_f=0.0):
     """Room temperature at the end of each hour, T(1..N), for a power schedule P(0..N-1).
 
     Parameters
@@ -29,24 +47,28 @@ def simulate_temperature_f(t_initial_f, t_out_f, power_kw, epsilon, gamma_f_per_
     t_out_f, power_kw : array of N, °F and kW
     epsilon : float, factor of inertia (0, 1)
     gamma_f_per_kw : float, °F/kW
+    outdoor_coupling : float, β (0..1)
+    heat_gain_f : float or array of N, g in °F
 
     Returns
     -------
     numpy array of N, °F
     """
-    t_out_f = np.asarray(t_out_f, dtype=float)
     power_kw = np.asarray(power_kw, dtype=float)
+    drive = np.broadcast_to(driving_temperature_f(np.asarray(t_out_f, dtype=float), outdoor_coupling, heat_gain_f),
+                            power_kw.shape)
     temps = np.empty(len(power_kw))
     temp = float(t_initial_f)
     for k in range(len(power_kw)):
-        temp = next_temperature_f(temp, t_out_f[k], power_kw[k], epsilon, gamma_f_per_kw)
+        temp = next_temperature_f(temp, drive[k], power_kw[k], epsilon, gamma_f_per_kw)
         temps[k] = temp
     return temps
 
 
-def power_to_reach_kw(temp_f, target_f, t_out_f, epsilon, gamma_f_per_kw):
-    """Power P(k) that brings T(k+1) exactly to ``target_f`` (Eq. 1 solved for P)."""
-    return ((target_f - epsilon * temp_f) / (1.0 - epsilon) - t_out_f) / gamma_f_per_kw
+def power_to_reach_kw(temp_f, target_f, t_out_f, epsilon, gamma_f_per_kw, outdoor_coupling=1.0, heat_gain_f=0.0):
+    """Power P(k) that brings T(k+1) exactly to ``target_f`` (the model solved for P)."""
+    drive = driving_temperature_f(t_out_f, outdoor_coupling, heat_gain_f)
+    return ((target_f - epsilon * temp_f) / (1.0 - epsilon) - drive) / gamma_f_per_kw
 
 
 def thermostat_schedule(
@@ -60,6 +82,8 @@ def thermostat_schedule(
     ramp_kw_per_h: Optional[float] = None,
     p_initial_kw: Optional[float] = None,
     min_part_load: float = 0.0,
+    outdoor_coupling: float = 1.0,
+    heat_gain_f=0.0,
 ):
     """The inelastic baseline: a thermostat holding ``t_set_f`` (the paper's inelastic load).
 
@@ -72,6 +96,7 @@ def thermostat_schedule(
     """
     t_out_f = np.asarray(t_out_f, dtype=float)
     n = len(t_out_f)
+    t_out_f = np.broadcast_to(driving_temperature_f(t_out_f, outdoor_coupling, heat_gain_f), (n,))  # Td from here on
     power = np.empty(n)
     temps = np.empty(n)
     floor_kw = max(p_min_kw, min_part_load * p_max_kw) if min_part_load > 0 else None
