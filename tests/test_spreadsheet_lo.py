@@ -8,6 +8,7 @@ import os
 import re
 import shutil
 import signal
+import sys
 import subprocess
 import time
 import zipfile
@@ -56,7 +57,7 @@ def pressed(tmp_path_factory):
     assert main(["optimize", str(source), "-o", str(cli)]) == 0
     out = tmp / "calc.xlsx"
     pdf = tmp / "calc.pdf"
-    proc = subprocess.run(["python", "-m", "alm_sheet.cli", "lo-press", str(source), "-o", str(out), "--pdf",
+    proc = subprocess.run([sys.executable, "-m", "alm_sheet.cli", "lo-press", str(source), "-o", str(out), "--pdf",
                            str(pdf), "--profile", str(profile)], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     return {"tmp": tmp, "profile": profile, "source": source, "cli": cli, "out": out, "pdf": pdf,
@@ -142,7 +143,7 @@ def test_results_sheet_prints_with_charts(pressed):
 
 
 def _lo_press(*args, env=None):
-    return subprocess.run(["python", "-m", "alm_sheet.cli", "lo-press", *map(str, args)], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "alm_sheet.cli", "lo-press", *map(str, args)], capture_output=True,
                           text=True, cwd=ROOT, env=env)
 
 
@@ -278,7 +279,7 @@ def calc(tmp_path_factory, pressed):
     assert main(["lo-buttons", str(source), "--profile", str(profile)]) == 0
     assert main(["lo-press", str(ods), "--profile", str(profile)]) == 0  # saved in place, as .ods
     out, pdf = tmp / "calc.xlsx", tmp / "calc.pdf"
-    proc = subprocess.run(["python", "-m", "alm_sheet.cli", "lo-press", str(ods), "-o", str(out), "--pdf", str(pdf),
+    proc = subprocess.run([sys.executable, "-m", "alm_sheet.cli", "lo-press", str(ods), "-o", str(out), "--pdf", str(pdf),
                            "--profile", str(profile)], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     return {"tmp": tmp, "source": source, "cli": cli, "ods": ods, "out": out, "pdf": pdf,
@@ -344,7 +345,7 @@ def test_run_mpc_in_calc_writes_what_alm_sheet_mpc_writes(pressed, tmp_path):
     week = ROOT / "samples" / "ercot_houston_2023-08-10_week_da_rt.xlsx"
     expected = mpc_workbook(week, tmp_path / "cli.xlsx")
     out = tmp_path / "calc.xlsx"
-    proc = subprocess.run(["python", "-m", "alm_sheet.cli", "lo-press", str(week), "--button", "run_mpc", "-o",
+    proc = subprocess.run([sys.executable, "-m", "alm_sheet.cli", "lo-press", str(week), "--button", "run_mpc", "-o",
                            str(out), "--profile", str(pressed["profile"])], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     calc = openpyxl.load_workbook(out, data_only=True)
@@ -410,7 +411,7 @@ def test_ctrl_c_during_a_press_ends_libreoffice_and_leaves_nothing(tmp_path):
     shutil.copy(SAMPLE, book)
     before = book.read_bytes()
     lock = tmp_path / f".~lock.{book.name}#"
-    proc = subprocess.Popen(["python", "-m", "alm_sheet.cli", "lo-press", str(book), "-o", str(tmp_path / "o.xlsx")],
+    proc = subprocess.Popen([sys.executable, "-m", "alm_sheet.cli", "lo-press", str(book), "-o", str(tmp_path / "o.xlsx")],
                             cwd=ROOT, env=dict(os.environ, TMPDIR=str(scratch)), start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     sockets = set()

@@ -98,9 +98,12 @@ def cmd_lo_install(args):
 def _lo_env():
     """Environment for LibreOffice: without this interpreter's folders on PATH (with a pyenv
     Python first on PATH, LibreOffice's embedded Python fails inside the script with bad_alloc)."""
-    prefixes = {str(Path(p).resolve()) for p in (sys.prefix, sys.base_prefix)}
+    # The venv's and a separately installed interpreter's folders go; the system's own (/usr/bin:
+    # where soffice lives, and the base of a venv made from the distribution's Python) stay.
+    system = {"/", "/usr", "/usr/local"}
+    prefixes = {str(Path(p).resolve()) for p in (sys.prefix, sys.base_prefix)} - system
     keep = [d for d in os.environ.get("PATH", "").split(os.pathsep)
-            if d and not any(str(Path(d).resolve()).startswith(p) for p in prefixes) and "pyenv" not in d]
+            if d and not any(str(Path(d).resolve()).startswith(p + os.sep) for p in prefixes) and "pyenv" not in d]
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYENV")}
     env["PATH"] = os.pathsep.join(keep)
     return env

@@ -1,10 +1,11 @@
 """Put the Calc button script where LibreOffice finds it (``alm-sheet lo-install``).
 
 The script is generated: it records where this ``alm_sheet`` package and the Python
-packages it needs (numpy, highspy, ...) are installed, so that LibreOffice's own Python
+packages it needs (numpy, highspy, ...) are installed — the project venv's site-packages when
+alm-sheet lives in one, as ``.ci/setup`` makes it — so that LibreOffice's own Python
 (``/usr/bin/python3`` on Debian) can import them. That works when both interpreters have the
-same major.minor version (the script checks and says so otherwise); else install alm-sheet
-into LibreOffice's Python (``/usr/bin/python3 -m pip install --break-system-packages .``).
+same major.minor version (the script checks and says so otherwise): make the venv from the
+distribution's Python (``.ci/setup`` does) and run ``alm-sheet lo-install`` with it.
 """
 
 from __future__ import annotations
@@ -25,20 +26,26 @@ SCRIPT_TEMPLATE = '''\
 # moving or upgrading alm-sheet. Each function is a button: it calls alm_sheet.lo.press, which
 # reads and writes the calling document through its defined names.
 import os
+import site
 import sys
 
 PATHS = {paths!r}
 PYTHON = {version!r}
 
-for _p in reversed(PATHS):
-    if _p not in sys.path:
-        sys.path.insert(0, _p)
+# The package and its site-packages (a project venv's, typically) go first, their .pth files
+# processed as at a normal start, so LibreOffice's Python imports the venv's numpy, openpyxl, ...
+_before = list(sys.path)
+for _p in PATHS:
+    site.addsitedir(_p)
+_added = [_p for _p in sys.path if _p not in _before]
+sys.path[:] = _added + [_p for _p in sys.path if _p not in _added]
 
 
 def _press(action):
     if tuple(sys.version_info[:2]) != tuple(PYTHON):
-        message = ("alm-sheet was installed for Python %d.%d but LibreOffice runs Python %d.%d; install "
-                   "alm-sheet into LibreOffice's Python and run 'alm-sheet lo-install' with it" %
+        message = ("alm-sheet was installed for Python %d.%d but LibreOffice runs Python %d.%d; make the "
+                   "venv from LibreOffice's Python (bash .ci/setup uses /usr/bin/python3) and run "
+                   "'alm-sheet lo-install' from it" %
                    (PYTHON[0], PYTHON[1], sys.version_info[0], sys.version_info[1]))
         if not os.environ.get({no_dialog!r}):
             raise RuntimeError(message)
