@@ -16,7 +16,9 @@ The scorecard compares four strategies on the true plant, all costs at RT prices
 Savings are against the inelastic baseline: (baseline − strategy) / |baseline| · 100.
 
 Comfort: the constants of the settings, or a profile by hour of day read from the per-hour
-comfort cells of a settings workbook (:func:`read_comfort_profile`; rule in docs/mpc.md).
+comfort cells of a settings workbook (:func:`read_comfort_profile`; rule in docs/mpc.md). The
+model's heat gain g likewise: the constant, or the workbook's ``heat_gain_hourly_f`` column by
+hour of day (:func:`read_heat_gain_profile`).
 
 Text from the data (locations, station names, file names) is written as text cells, never
 formulas, and prefixed with ``'`` in the CSV when it starts like a formula (``= + - @``).
@@ -148,6 +150,59 @@ def read_comfort_profile(store, settings: Settings, per_hour: dict) -> Optional[
     return ComfortProfile(profile["min"][0], profile["max"][0], f"{store.label}: " + "; ".join(sources))
 
 
+@dataclass(frozen=True)
+class HeatGainProfile:
+    """The model's heat gain g by local hour of day (index 0 is 00:00–01:00), °F, every hour
+    filled (hours without a cell hold the constant ``heat_gain_f``)."""
+
+    heat_gain_f: np.ndarray
+    source: str
+
+    def expand(self, hour_of_day):
+        """g per hour (°F) for hours with these hours of day."""
+        return self.heat_gain_f[np.asarray(hour_of_day, dtype=int)]
+
+
+def read_heat_gain_profile(store, settings: Settings) -> Optional[HeatGainProfile]:
+    """The Hourly column ``heat_gain_hourly_f`` of a settings workbook as a profile by hour of
+    day, or None when the workbook has no such column or it is empty. The same rule as
+    :func:`read_comfort_profile`: row k is the hour of day of its hour start (date-times) or
+    k mod 24, and every filled cell of one hour of day must hold the same value."""
+    from .sheetio import _cell, _number, _resolve
+    from .settings import HEAT_GAIN_RANGE_F
+
+    name = "heat_gain_hourly_f"
+    ref = _resolve(store, name, required=False)
+    if ref is None:
+        return None
+    sheet, letter, r1, r2 = ref
+    found = {}
+    for k, raw in enumerate(store.read_column(sheet, letter, r1, min(r2, store.last_used_row(sheet)))):
+        value = _number(store, raw, sheet, letter, r1 + k, name, allow_empty=True)
+        if value is not None:
+            where = _cell(store, sheet, letter, r1 + k, name)
+            if not HEAT_GAIN_RANGE_F[0] <= value <= HEAT_GAIN_RANGE_F[1]:
+                raise InputError(f"heat_gain_hourly_f {value:g} is outside -200..200 °F", where=where)
+            found[k] = (value, where)
+    if not found:
+        return None
+    rows = sorted(found)
+    hour_of_row = _hour_of_day_by_row(store, rows)
+    values = np.full(PROFILE_HOURS, float(settings.heat_gain_f))
+    first = {}
+    for k in rows:
+        value, where = found[k]
+        h = hour_of_row[k]
+        if h in first and value != values[h]:
+            raise InputError(f"holds {value:g} °F for {h:02d}:00, but {first[h]} holds {values[h]:g} °F; a heat "
+                             f"gain profile is one value per hour of day (24 rows, or the same value every day)",
+                             where=where)
+        values[h] = value
+        first.setdefault(h, where)
+    span = f"{letter}{r1 + rows[0]}" + (f":{letter}{r1 + rows[-1]}" if rows[-1] > rows[0] else "")
+    return HeatGainProfile(values, f"{store.label}: {sheet}!{span} ({name})")
+
+
 def _hour_of_day_by_row(store, rows):
     """{row k: hour of day}: the hour of its hour start in a date-time table, else k mod 24."""
     from .sheetio import _cell, _resolve
@@ -185,12 +240,14 @@ def _hourly_by_utc(paths, location, market):
 
 def load_season(price_paths, weather_path, location: str, start, days: int, settings: Settings,
                 station: Optional[str] = None, timezone: Optional[str] = None, max_gap_h: int = 3,
-                rt_location: Optional[str] = None, comfort_profile: Optional[ComfortProfile] = None) -> SeasonData:
+                rt_location: Optional[str] = None, comfort_profile: Optional[ComfortProfile] = None,
+                heat_gain_profile: Optional[HeatGainProfile] = None) -> SeasonData:
     """Align DA, RT and outdoor temperature on an hourly grid (see module doc).
 
     ``rt_location`` takes the RT prices from another location (ISO-NE samples: DA at
     .Z.NEMASSBOST, RT at .H.INTERNAL_HUB); default: ``location``. ``comfort_profile`` sets the
-    comfort bounds by local hour of day (default: the constants of ``settings``).
+    comfort bounds by local hour of day (default: the constants of ``settings``), and
+    ``heat_gain_profile`` the model's heat gain g (default: the constant ``heat_gain_f``).
     """
     from .weather import read_weather
 
@@ -244,7 +301,8 @@ def load_season(price_paths, weather_path, location: str, start, days: int, sett
         cmin, cmax = expand_comfort(settings, n)
     else:
         cmin, cmax = comfort_profile.expand(settings, [h.hour for h in local])
-    hourly = HourlyInputs(local, price_da, t_out, cmin, cmax, price_rt)
+    gain = None if heat_gain_profile is None else heat_gain_profile.expand([h.hour for h in local])
+    hourly = HourlyInputs(local, price_da, t_out, cmin, cmax, price_rt, heat_gain_f=gain)
     return SeasonData(hourly, location, weather.station, int(np.isnan(price_rt).sum()), int(t_filled.sum()),
                       [str(p) for p in price_paths] + [str(weather_path)], rt_location or location)
 
@@ -413,13 +471,13 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
     ss.append(["Settings and options"])
     ss[f"A{ss.max_row}"].font = bold
     s, o = result.settings, result.options
-    for key in ("epsilon", "gamma_f_per_kw", "p_min_kw", "p_max_kw", "ramp_kw_per_h", "min_part_load",
+    for key in ("epsilon", "gamma_f_per_kw", "outdoor_coupling", "heat_gain_f", "p_min_kw", "p_max_kw", "ramp_kw_per_h", "min_part_load",
                 "t_initial_f", "t_set_f", "comfort_min_f", "comfort_max_f", "discomfort_penalty_per_f_h",
                 "comfort_mode"):
         value = getattr(s, key)
         ss.append([key, "" if value is None else value])
     for key in ("horizon_h", "horizon_mode", "da_publish_hour", "plant_epsilon", "plant_gamma_f_per_kw",
-                "max_gap_h", "rt_gap_fill"):
+                "plant_outdoor_coupling", "plant_heat_gain_f", "max_gap_h", "rt_gap_fill"):
         value = getattr(o, key)
         ss.append([key, "(model)" if value is None and key.startswith("plant") else
                    "all known" if value is None else value])
@@ -459,13 +517,14 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
 
 def run_backtest(price_paths, weather_path, location, start, days, settings: Settings, options: MpcOptions,
                  station=None, timezone=None, progress=True, rt_location=None,
-                 comfort_profile: Optional[ComfortProfile] = None):
+                 comfort_profile: Optional[ComfortProfile] = None,
+                 heat_gain_profile: Optional[HeatGainProfile] = None):
     """Load the season, run the loop with a progress bar; returns (SeasonData, MpcResult, rows)."""
     from tqdm import tqdm
 
     settings = settings.with_values(price_unit="$/MWh")  # tidy CSVs are in $/MWh
     season = load_season(price_paths, weather_path, location, start, days, settings, station, timezone,
-                         options.max_gap_h, rt_location, comfort_profile)
+                         options.max_gap_h, rt_location, comfort_profile, heat_gain_profile)
     n = season.hourly.n_hours
     with tqdm(total=n, unit="h", desc=f"MPC {location}", disable=None if progress else True) as bar:
         result = run_mpc(settings, season.hourly, options, progress=lambda k: bar.update(),

@@ -65,7 +65,19 @@ SCALARS = (
            "Empty: every step must be one wall-clock hour.", "text"),
     Scalar("location", "Price location", "text", "",
            "Where the prices are from (e.g. HB_HOUSTON). Information only.", "text"),
+    # The generalized model T(k+1) = ε·T(k) + (1−ε)·(β·Tout(k) + γ·P(k) + g(k)); the defaults are
+    # the paper's. Last in the sheet, so the cells of the older inputs keep their addresses.
+    Scalar("outdoor_coupling", "Outdoor coupling β", "0..1", 1.0,
+           "Weight of outdoor air in the model T(k+1) = ε·T(k) + (1−ε)·(β·Tout(k) + γ·P(k) + g). "
+           "1: the paper's model; a well-insulated home can be far lower (0.05–0.5)."),
+    Scalar("heat_gain_f", "Heat gain g", "°F", 0.0,
+           "Balance offset of the model: with the AC off the room relaxes toward β·Tout + g. 0: the paper's "
+           "model; with a small β it is tens of °F (sun, people, appliances; e.g. 68 °F with β = 0.06). "
+           "Per-hour values in the Hourly sheet override it."),
 )
+# Names an older workbook may lack (then the default applies).
+OPTIONAL_SCALARS = ("timezone", "location", "outdoor_coupling", "heat_gain_f")
+MODEL_SCALARS = ("outdoor_coupling", "heat_gain_f")
 SCALAR_BY_NAME = {s.name: s for s in SCALARS}
 SETTINGS_FIELDS = tuple(s.name for s in SCALARS if s.name not in ("timezone", "location"))
 
@@ -86,6 +98,7 @@ HOURLY_COLUMNS = (
     Column("t_out_f", "Outdoor temperature (°F)", "D", True),
     Column("comfort_min_hourly_f", "Comfort lowest (°F, optional)", "E", False),
     Column("comfort_max_hourly_f", "Comfort highest (°F, optional)", "F", False),
+    Column("heat_gain_hourly_f", "Heat gain g (°F, optional)", "G", False),
 )
 HOURLY_BY_NAME = {c.name: c for c in HOURLY_COLUMNS}
 

@@ -1,7 +1,8 @@
 """The one formulation of the elastic scheduling problem, as a sparse linear program.
 
     minimise   Σ_k price(k)/1000 · P(k) · 1 h  +  penalty · Σ_k (over(k) + under(k)) · 1 h
-    subject to T(k+1) = ε·T(k) + (1−ε)·(Tout(k) + γ·P(k)),   T(0) given      (dynamics, Eq. 1)
+    subject to T(k+1) = ε·T(k) + (1−ε)·(Td(k) + γ·P(k)),   T(0) given        (dynamics, Eq. 1)
+               with the driving temperature Td(k) = β·Tout(k) + g(k)           (β = 1, g = 0: the paper)
                comfort_min(k) − under(k) ≤ T(k+1) ≤ comfort_max(k) + over(k)  (soft comfort)
                (hard mode: comfort_min(k) ≤ T(k+1) ≤ comfort_max(k), no over/under)
                −R ≤ P(k) − P(k−1) ≤ R,   P(−1) = p_initial                   (optional ramp)
@@ -13,8 +14,10 @@ Prices are in $/MWh and P in kW, so price/1000·P·1 h is dollars.
 The program is stored in the "row bounds" form used by HiGHS: ``row_lower ≤ A·x ≤ row_upper``,
 ``col_lower ≤ x ≤ col_upper``. Every solver back-end (:mod:`alm_sheet.solvers`) consumes this
 object, and the receding-horizon fast path updates only costs and bounds of the same object,
-so there is exactly one model. The data that change from hour to hour (prices, T(0), Tout,
-comfort, P(−1)) enter only through ``cost``, ``row_lower``/``row_upper`` — never the matrix.
+so there is exactly one model. The data that change from hour to hour (prices, T(0), Tout and
+the heat gain g, comfort, P(−1)) enter only through ``cost``, ``row_lower``/``row_upper`` — never
+the matrix. β and g enter only through Td in the dynamics' right-hand side, so the generalized
+model has the paper's matrix, and with β = 1, g = 0 the very same numbers.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from typing import Optional
 import numpy as np
 
 from .settings import Settings
+from .thermal import driving_temperature_f
 
 INF = np.inf
 
@@ -91,11 +95,13 @@ def build_lp(
     comfort_max_f,
     t_initial_f: Optional[float] = None,
     p_initial_kw: Optional[float] = None,
+    heat_gain_f=None,
 ) -> LinearProgram:
     """Build the LP for N = len(price_per_mwh) hours.
 
     ``t_initial_f``/``p_initial_kw`` default to the settings' values (the MPC passes the current
     state here). ``comfort_*_f`` are per-hour arrays (°F); prices are $/MWh (convert first).
+    ``heat_gain_f``: g per hour (°F); None uses ``settings.heat_gain_f`` for every hour.
     """
     price = np.asarray(price_per_mwh, dtype=float)
     n = len(price)
@@ -139,7 +145,7 @@ def build_lp(
     k = np.arange(n)
     triplets = []  # (row array, col array, value array)
 
-    # Dynamics: T(k+1) − ε·T(k) − (1−ε)γ·P(k) = (1−ε)·Tout(k)  [+ ε·T(0) for k = 0]
+    # Dynamics: T(k+1) − ε·T(k) − (1−ε)γ·P(k) = (1−ε)·Td(k)  [+ ε·T(0) for k = 0]
     triplets.append((dynamics.start + k, temp.start + k, np.ones(n)))
     triplets.append((dynamics.start + k[1:], temp.start + k[:-1], np.full(n - 1, -eps)))
     triplets.append((dynamics.start + k, power.start + k, np.full(n, -(1 - eps) * gamma)))
@@ -200,22 +206,25 @@ def build_lp(
         comfort_max_f,
         settings.t_initial_f if t_initial_f is None else t_initial_f,
         settings.p_initial_kw if p_initial_kw is None else p_initial_kw,
+        heat_gain_f,
     )
     return lp
 
 
 def update_lp(lp: LinearProgram, settings: Settings, price_per_mwh, t_out_f, comfort_min_f, comfort_max_f,
-              t_initial_f: float, p_initial_kw: Optional[float]) -> LinearProgram:
+              t_initial_f: float, p_initial_kw: Optional[float], heat_gain_f=None) -> LinearProgram:
     """Write the hour-dependent data into an LP built by :func:`build_lp` (same N), in place.
 
     Only costs, row bounds and (hard mode) temperature column bounds change, which is what lets a
-    solver keep its model between receding-horizon steps.
+    solver keep its model between receding-horizon steps. ``heat_gain_f`` as in :func:`build_lp`.
     """
     cols, rows = lp.cols, lp.rows
     n = cols.n_hours
     eps = settings.epsilon
     price = np.asarray(price_per_mwh, dtype=float)
-    t_out = np.asarray(t_out_f, dtype=float)
+    # Td = β·Tout + g: with β = 1 and g = 0 this is Tout itself, bit for bit (the paper's numbers).
+    drive = np.broadcast_to(driving_temperature_f(np.asarray(t_out_f, dtype=float), **settings.drive(heat_gain_f)),
+                            (n,))
     cmin = np.broadcast_to(np.asarray(comfort_min_f, dtype=float), (n,))
     cmax = np.broadcast_to(np.asarray(comfort_max_f, dtype=float), (n,))
 
@@ -224,7 +233,7 @@ def update_lp(lp: LinearProgram, settings: Settings, price_per_mwh, t_out_f, com
         lp.cost[cols.over] = settings.discomfort_penalty_per_f_h
         lp.cost[cols.under] = settings.discomfort_penalty_per_f_h
 
-    rhs = (1 - eps) * t_out
+    rhs = (1 - eps) * drive
     rhs = rhs.copy()
     rhs[0] += eps * t_initial_f
     lp.row_lower[rows.dynamics] = rhs

@@ -11,9 +11,11 @@ Every hour t:
    repeat the last day the same way. In ``fixed`` mode the window is always H hours long; in
    ``shrink`` mode it ends with the table (t..N−1), only when the user asks for it;
 2. solve the window LP (one formulation: :func:`alm_sheet.formulation.build_lp`);
-3. apply the first hour's power to the room. The room may follow a different ("true") ε/γ
-   than the model (``plant_epsilon`` / ``plant_gamma_f_per_kw``), so a user can see what a
-   mis-estimated model costs;
+3. apply the first hour's power to the room. The room may follow a different ("true") ε, γ,
+   β or g than the model (``plant_epsilon`` / ``plant_gamma_f_per_kw`` /
+   ``plant_outdoor_coupling`` / ``plant_heat_gain_f``), so a user can see what a mis-estimated
+   model costs. Both follow T(k+1) = ε·T(k) + (1−ε)·(β·Tout(k) + γ·P(k) + g(k)); the model's g
+   may be per hour (the workbook's ``heat_gain_hourly_f``), a plant g given here is a constant;
 4. move on with the measured temperature and the applied power as the new state.
 
 Day-ahead publication: with ``da_publish_hour = 14`` (default), the prices of day D+1 are known
@@ -63,6 +65,8 @@ class MpcOptions:
     da_publish_hour: Optional[int] = 14  # hour of day from which tomorrow's DA is known; None: all known
     plant_epsilon: Optional[float] = None  # None: the plant is the model
     plant_gamma_f_per_kw: Optional[float] = None
+    plant_outdoor_coupling: Optional[float] = None  # true β (None: the model's)
+    plant_heat_gain_f: Optional[float] = None  # true g, °F, constant (None: the model's, per hour if it has one)
     solver: str = "auto"  # "auto" (highs-warm for LP, cbc for MILP) or one of fast_lp.WINDOW_SOLVERS
     max_gap_h: int = 3  # longest RT/weather gap filled by interpolation
     rt_gap_fill: str = "interpolate"  # "interpolate" (then error) | "da" (longer gaps take the DA price)
@@ -91,7 +95,7 @@ class MpcOptions:
         if self.rt_gap_fill not in RT_GAP_FILLS:
             raise InputError(f"RT gap fill must be one of {', '.join(RT_GAP_FILLS)}, got {self.rt_gap_fill!r}",
                              where="--rt-gap-fill")
-        plant_settings(settings, self)  # validates the true ε/γ
+        plant_settings(settings, self)  # validates the true ε/γ/β/g
         return self
 
     def window_solver_name(self, settings: Settings) -> str:
@@ -104,16 +108,31 @@ class MpcOptions:
         return "highs" if self.window_solver_name(settings) in ("highs-warm", "highs") else "cbc"
 
 
+PLANT_OPTIONS = {"epsilon": ("plant_epsilon", "--plant-epsilon"),
+                 "gamma_f_per_kw": ("plant_gamma_f_per_kw", "--plant-gamma"),
+                 "outdoor_coupling": ("plant_outdoor_coupling", "--plant-outdoor-coupling"),
+                 "heat_gain_f": ("plant_heat_gain_f", "--plant-heat-gain-f")}
+
+
 def plant_settings(settings: Settings, options: MpcOptions) -> Settings:
-    """The settings of the room as it really behaves (the model's, with the true ε/γ if given)."""
-    eps = settings.epsilon if options.plant_epsilon is None else float(options.plant_epsilon)
-    gamma = settings.gamma_f_per_kw if options.plant_gamma_f_per_kw is None else float(options.plant_gamma_f_per_kw)
-    names = {"epsilon": "--plant-epsilon", "gamma_f_per_kw": "--plant-gamma"}
+    """The settings of the room as it really behaves (the model's, with the true ε/γ/β/g if given)."""
+    changes = {field: float(getattr(options, attr)) for field, (attr, _) in PLANT_OPTIONS.items()
+               if getattr(options, attr) is not None}
+    names = {field: flag for field, (_, flag) in PLANT_OPTIONS.items()}
     try:
-        return settings.with_values(epsilon=eps, gamma_f_per_kw=gamma).validate(lambda n: names.get(n, n))
+        return settings.with_values(**changes).validate(lambda n: names.get(n, n))
     except InputError as exc:
-        raise InputError(exc.message.replace("epsilon", "true epsilon").replace("gamma_f_per_kw", "true gamma"),
-                         exc.where) from None
+        message = exc.message
+        for field in ("epsilon", "outdoor_coupling", "heat_gain_f"):
+            message = message.replace(f"{field} must", f"true {field} must")
+        raise InputError(message.replace("gamma_f_per_kw", "true gamma"), exc.where) from None
+
+
+def plant_heat_gain(options: MpcOptions, model_heat_gain_f):
+    """g per hour of the plant for the thermal functions: the model's per-hour g (None: its
+    constant) unless ``--plant-heat-gain-f`` gives the true constant (then None: the plant
+    settings' constant)."""
+    return None if options.plant_heat_gain_f is not None else model_heat_gain_f
 
 
 # --------------------------------------------------------------------------- data preparation
@@ -350,9 +369,10 @@ def prepare_prices(settings: Settings, hourly: HourlyInputs, options: MpcOptions
 
 
 def day_ahead_plan(settings: Settings, plant: Settings, price_da, t_out_f, cmin, cmax, day, backend: str,
-                   notes=None):
+                   notes=None, heat_gain_f=None, plant_heat_gain_f=None):
     """Each day planned at its start on that day's DA prices from the state reached, then
-    applied open-loop to the true plant. Returns (power_kw, temp_f).
+    applied open-loop to the true plant. Returns (power_kw, temp_f). ``heat_gain_f`` /
+    ``plant_heat_gain_f``: g per hour of the model / the plant (None: their settings' constant).
 
     Open loop, the room can drift (plant ≠ model) to where a hard zone cannot be kept the next
     day; that day is then planned with the soft zone and ``notes`` says so."""
@@ -360,32 +380,37 @@ def day_ahead_plan(settings: Settings, plant: Settings, price_da, t_out_f, cmin,
     power = np.zeros(n)
     temp = np.zeros(n)
     t_now, p_prev = settings.t_initial_f, settings.p_initial_kw
+    def part(gain, a, b):
+        return None if gain is None else np.asarray(gain, dtype=float)[a:b]
+
     for d in np.unique(day):
         idx = np.flatnonzero(day == d)
         a, b = idx[0], idx[-1] + 1
         args = (price_da[a:b], t_out_f[a:b], cmin[a:b], cmax[a:b], backend, t_now, p_prev)
         try:
-            p, _ = solve_power(settings, *args)
+            p, _ = solve_power(settings, *args, heat_gain_f=part(heat_gain_f, a, b))
         except InfeasibleError:
-            p, _ = solve_power(settings.with_values(comfort_mode="soft"), *args)
+            p, _ = solve_power(settings.with_values(comfort_mode="soft"), *args, heat_gain_f=part(heat_gain_f, a, b))
             if notes is not None:
                 notes.append(f"day-ahead plan, day {int(d) + 1}: the open-loop room ({t_now:.2f} °F at its start) "
                              f"cannot keep the hard zone; that day was planned with the soft zone")
         power[a:b] = p
-        temp[a:b] = simulate_temperature_f(t_now, t_out_f[a:b], p, plant.epsilon, plant.gamma_f_per_kw)
+        temp[a:b] = simulate_temperature_f(t_now, t_out_f[a:b], p, plant.epsilon, plant.gamma_f_per_kw,
+                                           **plant.drive(part(plant_heat_gain_f, a, b)))
         t_now, p_prev = temp[b - 1], p[-1]
     return power, temp
 
 
-def _why_infeasible(settings, hourly, t, n_active, price, t_out, cmin, cmax, t_now, p_prev):
+def _why_infeasible(settings, hourly, t, n_active, price, t_out, cmin, cmax, t_now, p_prev, gain=None):
     """The message for a window the hard zone cannot be kept in: the hours and reasons of the
     soft plan of the same window (as ``optimize`` explains a day)."""
     soft = settings.with_values(comfort_mode="soft")
     n = n_active
-    power, _ = solve_power(soft, price[:n], t_out[:n], cmin[:n], cmax[:n], "highs", t_now, p_prev)
-    temps = simulate_temperature_f(t_now, t_out[:n], power, soft.epsilon, soft.gamma_f_per_kw)
+    gain = None if gain is None else np.asarray(gain, dtype=float)[:n]
+    power, _ = solve_power(soft, price[:n], t_out[:n], cmin[:n], cmax[:n], "highs", t_now, p_prev, heat_gain_f=gain)
+    temps = simulate_temperature_f(t_now, t_out[:n], power, soft.epsilon, soft.gamma_f_per_kw, **soft.drive(gain))
     window = HourlyInputs([hourly.hour_start[min(t + k, len(hourly.hour_start) - 1)] for k in range(n)],
-                          price[:n], t_out[:n], cmin[:n], cmax[:n])
+                          price[:n], t_out[:n], cmin[:n], cmax[:n], heat_gain_f=gain)
     reasons = [note for note in explain_discomfort(soft, window, power, temps, price[:n]) if note]
     # explain_discomfort numbers hours from the window start; say which table hour that is.
     shown = "; ".join(reasons[:3]) or "no single hour explains it"
@@ -408,6 +433,8 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
     plant = plant_settings(settings, options)
     da, rt, filled = prepare_prices(settings, hourly, options, label, where)
     t_out = np.asarray(hourly.t_out_f, dtype=float)
+    gain = hourly.heat_gain_f  # the model's g per hour (None: its constant)
+    plant_gain = plant_heat_gain(options, gain)
     cmin = np.asarray(hourly.comfort_min_f, dtype=float)
     cmax = np.asarray(hourly.comfort_max_f, dtype=float)
     n, horizon = len(da), int(options.horizon_h)
@@ -430,11 +457,16 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
     for t in range(n):
         w_price, w_tout, w_cmin, w_cmax, n_active, is_fc = window_inputs(
             t, horizon, options.horizon_mode, da, rt, t_out, cmin, cmax, known[t], dst_hod)
+        # A per-hour g is data of the hour like Tout: the same hours (past the table: the same
+        # hour of the last day) as window_inputs takes for Tout.
+        w_gain = None if gain is None else np.asarray(gain, dtype=float)[
+            _same_hour_earlier(t + np.arange(horizon), n - 1, dst_hod)]
         try:
-            plan, obj = solver.solve(w_price, w_tout, w_cmin, w_cmax, t_now, p_prev, n_active)
+            plan, obj = solver.solve(w_price, w_tout, w_cmin, w_cmax, t_now, p_prev, n_active,
+                                     **({} if w_gain is None else {"heat_gain_f": w_gain}))
         except InfeasibleError:
             raise InfeasibleError(_why_infeasible(settings, hourly, t, n_active, w_price, w_tout, w_cmin, w_cmax,
-                                                  t_now, p_prev)) from None
+                                                  t_now, p_prev, w_gain)) from None
         snap_p[t, :n_active] = plan
         snap_price[t, :n_active] = w_price[:n_active]
         snap_fc[t, :n_active] = is_fc[:n_active]
@@ -442,7 +474,8 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
         objective[t] = obj
         price_known[t] = w_price[0]
         p_apply = float(plan[0])
-        t_now = float(next_temperature_f(t_now, t_out[t], p_apply, plant.epsilon, plant.gamma_f_per_kw))
+        t_now = float(next_temperature_f(t_now, t_out[t], p_apply, plant.epsilon, plant.gamma_f_per_kw,
+                                         **plant.drive(None if plant_gain is None else plant_gain[t])))
         power[t], temp[t] = p_apply, t_now
         p_prev = p_apply
         if progress is not None:
@@ -450,19 +483,24 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
 
     backend = options.rebuild_backend(settings)
     notes = []
-    p_da, temp_da = day_ahead_plan(settings, plant, da, t_out, cmin, cmax, day, backend, notes)
+    p_da, temp_da = day_ahead_plan(settings, plant, da, t_out, cmin, cmax, day, backend, notes, gain, plant_gain)
     try:
         # The applied MPC schedule is one the unit can run: a good start for a part-load MILP.
         p_hind, hind = solve_power(plant, rt, t_out, cmin, cmax, backend, start_power_kw=power,
-                                   time_limit_s=options.hindsight_time_limit_s if plant.min_part_load > 0 else None)
+                                   time_limit_s=options.hindsight_time_limit_s if plant.min_part_load > 0 else None,
+                                   heat_gain_f=plant_gain)
     except InfeasibleError:
         raise InfeasibleError("the hindsight optimum cannot keep the comfort zone (comfort_mode is 'hard'), "
                               "although the MPC kept it on the model: the true plant (--plant-epsilon/"
-                              "--plant-gamma) differs from the model") from None
-    temp_hind = simulate_temperature_f(settings.t_initial_f, t_out, p_hind, plant.epsilon, plant.gamma_f_per_kw)
+                              "--plant-gamma/--plant-outdoor-coupling/--plant-heat-gain-f) differs from the "
+                              "model") from None
+    temp_hind = simulate_temperature_f(settings.t_initial_f, t_out, p_hind, plant.epsilon, plant.gamma_f_per_kw,
+                                       **plant.drive(plant_gain))
     s = plant
+    # The thermostat holds the set point of the room as it really is (the plant).
     p_in, temp_in = thermostat_schedule(s.t_initial_f, t_out, s.t_set_f, s.epsilon, s.gamma_f_per_kw, s.p_min_kw,
-                                        s.p_max_kw, s.ramp_kw_per_h, s.p_initial_kw, s.min_part_load)
+                                        s.p_max_kw, s.ramp_kw_per_h, s.p_initial_kw, s.min_part_load,
+                                        **s.drive(plant_gain))
     if not hind.proven:
         notes.append(f"hindsight optimum: {hind.solver} stopped after {options.hindsight_time_limit_s:g} s with its best "
                      f"schedule, not proven optimal (--hindsight-time-limit, or --solver highs for part-load seasons)")

@@ -83,14 +83,15 @@ def hourly_cost(price_per_mwh, power_kw):
 
 
 def solve_power(settings: Settings, price_per_mwh, t_out_f, comfort_min_f, comfort_max_f, solver="cbc",
-                t_initial_f=None, p_initial_kw=None, start_power_kw=None, time_limit_s=None):
+                t_initial_f=None, p_initial_kw=None, start_power_kw=None, time_limit_s=None, heat_gain_f=None):
     """Optimal power schedule (kW) for the window; returns (power_kw, Solution).
 
     ``start_power_kw``: a schedule the unit can run (e.g. the thermostat's), used as the MILP's
-    starting incumbent. Raises InfeasibleError in hard mode when the zone cannot be kept,
-    SolverError otherwise.
+    starting incumbent. ``heat_gain_f``: g per hour (°F; None: ``settings.heat_gain_f``). Raises
+    InfeasibleError in hard mode when the zone cannot be kept, SolverError otherwise.
     """
-    lp = build_lp(settings, price_per_mwh, t_out_f, comfort_min_f, comfort_max_f, t_initial_f, p_initial_kw)
+    lp = build_lp(settings, price_per_mwh, t_out_f, comfort_min_f, comfort_max_f, t_initial_f, p_initial_kw,
+                  heat_gain_f)
     start = None
     if lp.is_mip and start_power_kw is not None:
         start = {lp.cols.power.start + k: p for k, p in enumerate(start_power_kw)}
@@ -106,9 +107,25 @@ def solve_power(settings: Settings, price_per_mwh, t_out_f, comfort_min_f, comfo
     return power, solution
 
 
+def drive_text(settings: Settings, t_out_f: float, heat_gain_f: float) -> str:
+    """How the explanations name what the room relaxes toward in one hour: 'Tout 104 °F' in the
+    paper's model, else 'the balance temperature 74.2 °F (0.06·Tout 104 °F + 68 °F)' (β·Tout + g)."""
+    if settings.outdoor_coupling == 1.0 and heat_gain_f == 0.0:
+        return f"Tout {t_out_f:g} °F"
+    td = settings.outdoor_coupling * t_out_f + heat_gain_f
+    sign = "+" if heat_gain_f >= 0 else "−"
+    return (f"the balance temperature {td:.1f} °F ({settings.outdoor_coupling:g}·Tout {t_out_f:g} °F {sign} "
+            f"{abs(heat_gain_f):g} °F)")
+
+
 def explain_discomfort(settings: Settings, hourly: HourlyInputs, power_kw, temp_f, price_per_mwh):
-    """One sentence per hour saying why T(k+1) is outside the zone ('' when it is inside)."""
+    """One sentence per hour saying why T(k+1) is outside the zone ('' when it is inside).
+
+    The room relaxes toward the driving temperature β·Tout + g, so the sentences name Tout in the
+    paper's model (β = 1, g = 0) and that balance temperature otherwise (:func:`drive_text`)."""
     notes = []
+    gain = np.broadcast_to(np.asarray(settings.heat_gain_f if hourly.heat_gain_f is None else hourly.heat_gain_f,
+                                      dtype=float), (len(power_kw),))
     p_prev = settings.p_initial_kw
     floor = settings.part_load_floor_kw if settings.min_part_load > 0 else None
     lower = 0.0 if floor is not None else settings.p_min_kw
@@ -117,11 +134,12 @@ def explain_discomfort(settings: Settings, hourly: HourlyInputs, power_kw, temp_
         p, t = power_kw[k], temp_f[k]
         lo, hi = hourly.comfort_min_f[k], hourly.comfort_max_f[k]
         t_out = hourly.t_out_f[k]
+        drive = drive_text(settings, float(t_out), float(gain[k]))
         label = hourly.hour_label(k)
         note = ""
         if t > hi + TOL:
             if p >= settings.p_max_kw - TOL:
-                note = (f"{label}: Tout {t_out:g} °F needs more than Pmax {settings.p_max_kw:g} kW "
+                note = (f"{label}: {drive} needs more than Pmax {settings.p_max_kw:g} kW "
                         f"to stay below {hi:g} °F")
             elif ramp is not None and p_prev is not None and p >= p_prev + ramp - TOL:
                 note = (f"{label}: the ramp limit ({ramp:g} kW/h) keeps the unit from cooling fast enough "
@@ -131,11 +149,13 @@ def explain_discomfort(settings: Settings, hourly: HourlyInputs, power_kw, temp_
                         f"costs more than the discomfort penalty ({settings.discomfort_penalty_per_f_h:g} $/°F·h)")
         elif t < lo - TOL:
             if p <= lower + TOL:
-                if lower == 0.0:
-                    note = f"{label}: too cold outside (Tout {t_out:g} °F), an AC cannot heat to stay above {lo:g} °F"
+                if lower == 0.0 and drive.startswith("Tout"):
+                    note = f"{label}: too cold outside ({drive}), an AC cannot heat to stay above {lo:g} °F"
+                elif lower == 0.0:
+                    note = f"{label}: too cold with the AC off ({drive}), an AC cannot heat to stay above {lo:g} °F"
                 else:
                     note = (f"{label}: even the minimum power Pmin {lower:g} kW cools below {lo:g} °F "
-                            f"(Tout {t_out:g} °F)")
+                            f"({drive})")
             elif floor is not None and abs(p - floor) <= TOL:
                 note = (f"{label}: the minimum part load ({floor:g} kW) cools below {lo:g} °F, and switching off "
                         f"would cost more comfort later")
@@ -158,24 +178,27 @@ def _clean(discomfort):
 def make_plan(settings: Settings, hourly: HourlyInputs, solver: str = "cbc") -> Plan:
     """Solve the elastic schedule and evaluate the thermostat baseline on the day-ahead prices."""
     s = settings
+    gain = hourly.heat_gain_f  # None: the constant s.heat_gain_f
     price = np.asarray(hourly.price_da, dtype=float) * s.price_factor
     base_power, base_temp = thermostat_schedule(
         s.t_initial_f, hourly.t_out_f, s.t_set_f, s.epsilon, s.gamma_f_per_kw, s.p_min_kw, s.p_max_kw,
-        s.ramp_kw_per_h, s.p_initial_kw, s.min_part_load,
+        s.ramp_kw_per_h, s.p_initial_kw, s.min_part_load, **s.drive(gain),
     )
     try:
         power, solution = solve_power(s, price, hourly.t_out_f, hourly.comfort_min_f, hourly.comfort_max_f, solver,
-                                      start_power_kw=base_power)
+                                      start_power_kw=base_power, heat_gain_f=gain)
     except InfeasibleError:
         # Hard zone cannot be kept: find out where and why with the soft model, then report that.
         soft = s.with_values(comfort_mode="soft")
-        power, _ = solve_power(soft, price, hourly.t_out_f, hourly.comfort_min_f, hourly.comfort_max_f, solver)
-        temps = simulate_temperature_f(s.t_initial_f, hourly.t_out_f, power, s.epsilon, s.gamma_f_per_kw)
+        power, _ = solve_power(soft, price, hourly.t_out_f, hourly.comfort_min_f, hourly.comfort_max_f, solver,
+                               heat_gain_f=gain)
+        temps = simulate_temperature_f(s.t_initial_f, hourly.t_out_f, power, s.epsilon, s.gamma_f_per_kw,
+                                       **s.drive(gain))
         reasons = [n for n in explain_discomfort(soft, hourly, power, temps, price) if n]
         shown = "; ".join(reasons[:4]) + (f"; and {len(reasons) - 4} more hours" if len(reasons) > 4 else "")
         raise InfeasibleError(f"the comfort zone cannot be kept (comfort_mode is 'hard'): {shown}") from None
 
-    temp = simulate_temperature_f(s.t_initial_f, hourly.t_out_f, power, s.epsilon, s.gamma_f_per_kw)
+    temp = simulate_temperature_f(s.t_initial_f, hourly.t_out_f, power, s.epsilon, s.gamma_f_per_kw, **s.drive(gain))
     notes = explain_discomfort(s, hourly, power, temp, price)
     return Plan(
         price_per_mwh=price,

@@ -188,7 +188,14 @@ class RunLog:
         text = self.meta().get("settings")
         if not text:
             return None
-        return Settings(**json.loads(text))
+        values = json.loads(text)
+        values.pop("heat_gain_profile_f", None)  # see heat_gain_profile()
+        return Settings(**values)
+
+    def heat_gain_profile(self) -> Optional[list]:
+        """The model's heat gain g by local hour of day (24 values, °F) the run used, or None."""
+        text = self.meta().get("settings")
+        return json.loads(text).get("heat_gain_profile_f") if text else None
 
     # -- steps --------------------------------------------------------------------------
     def has_hour(self, hour: dt.datetime) -> bool:
@@ -297,7 +304,13 @@ def _unlock(fd):
 
 
 def settings_json(settings: Settings) -> str:
-    return json.dumps(dataclasses.asdict(settings), sort_keys=True)
+    values = dataclasses.asdict(settings)
+    # β and g at the paper's values are left out: a log begun before they existed resumes
+    # without a "settings changed" event.
+    for f in dataclasses.fields(settings):
+        if f.name in ("outdoor_coupling", "heat_gain_f") and values[f.name] == f.default:
+            del values[f.name]
+    return json.dumps(values, sort_keys=True)
 
 
 # ------------------------------------------------------------------------------- report
@@ -347,6 +360,8 @@ def mpc_result_from_log(log: RunLog):
     cmin = np.full(n, settings.comfort_min_f)
     cmax = np.full(n, settings.comfort_max_f)
     hours = [dt.datetime.fromisoformat(r["hour_local"]).replace(tzinfo=None) for r in rows]
+    profile = log.heat_gain_profile()
+    gain = None if profile is None else np.array([profile[h.hour] for h in hours], dtype=float)
     snap_p = np.full((n, horizon), np.nan)
     snap_price = np.full((n, horizon), np.nan)
     snap_fc = np.zeros((n, horizon), dtype=bool)
@@ -360,13 +375,16 @@ def mpc_result_from_log(log: RunLog):
     day, _ = calendar(hours)
     t0 = rows[0]["temp_start_f"] if rows[0]["temp_start_f"] is not None else settings.t_initial_f
     base = soft.with_values(t_initial_f=float(t0))
-    p_da, temp_da = day_ahead_plan(base, base, da, t_out, cmin, cmax, day, "highs")
-    p_hind, _ = solve_power(base, rt, t_out, cmin, cmax, "highs")
+    p_da, temp_da = day_ahead_plan(base, base, da, t_out, cmin, cmax, day, "highs", heat_gain_f=gain,
+                                   plant_heat_gain_f=gain)
+    p_hind, _ = solve_power(base, rt, t_out, cmin, cmax, "highs", heat_gain_f=gain)
     from .thermal import simulate_temperature_f
-    temp_hind = simulate_temperature_f(base.t_initial_f, t_out, p_hind, base.epsilon, base.gamma_f_per_kw)
+    temp_hind = simulate_temperature_f(base.t_initial_f, t_out, p_hind, base.epsilon, base.gamma_f_per_kw,
+                                       **base.drive(gain))
     s = base
     p_in, temp_in = thermostat_schedule(s.t_initial_f, t_out, s.t_set_f, s.epsilon, s.gamma_f_per_kw, s.p_min_kw,
-                                        s.p_max_kw, s.ramp_kw_per_h, s.p_initial_kw, s.min_part_load)
+                                        s.p_max_kw, s.ramp_kw_per_h, s.p_initial_kw, s.min_part_load,
+                                        **s.drive(gain))
     publish = meta.get("da_publish_hour", "14")
     options = MpcOptions(horizon_h=horizon, da_publish_hour=None if publish == "None" else int(publish),
                          solver="highs")

@@ -358,6 +358,14 @@ class RunConfig:
     backoff_s: tuple = (10.0, 30.0, 90.0)  # waits between push attempts within one hour (clock seconds)
     board_client: Callable = None  # BoardClient-like factory (port) -> context manager
     say: Callable[[str], None] = print
+    # The model's heat gain g by local hour of day (24 values, °F); None: settings.heat_gain_f.
+    heat_gain_profile_f: Optional[tuple] = None
+
+    def heat_gain_f(self, hours) -> Optional[np.ndarray]:
+        """g (°F) of each hour starting at ``hours`` (aware), or None: the settings' constant."""
+        if self.heat_gain_profile_f is None:
+            return None
+        return np.array([self.heat_gain_profile_f[h.astimezone(self.tz).hour] for h in hours], dtype=float)
 
     @property
     def tz(self):
@@ -473,9 +481,10 @@ class RunSummary:
         return self.reason == "stop requested"
 
 
-def _thermostat_power(settings: Settings, temp_f, t_out_f):
+def _thermostat_power(settings: Settings, temp_f, t_out_f, heat_gain_f=None):
     """What the AC's own thermostat runs for one hour (the board's fail-safe)."""
-    want = power_to_reach_kw(temp_f, settings.t_set_f, t_out_f, settings.epsilon, settings.gamma_f_per_kw)
+    want = power_to_reach_kw(temp_f, settings.t_set_f, t_out_f, settings.epsilon, settings.gamma_f_per_kw,
+                             **settings.drive(heat_gain_f))
     return float(min(max(want, settings.p_min_kw), settings.p_max_kw))
 
 
@@ -505,6 +514,8 @@ def _state(cfg: RunConfig, log: RunLog):
 def _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events):
     """(power estimate kW, basis, temp at end)."""
     s = cfg.settings
+    gain = cfg.heat_gain_f([hour])
+    gain = None if gain is None else float(gain[0])
     if level_sent is not None:
         p, basis = float(level_to_power_kw(level_sent, s.p_max_kw)), "level sent"
     else:
@@ -512,8 +523,8 @@ def _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events):
         if lvl is not None:
             p, basis = float(level_to_power_kw(lvl, s.p_max_kw)), f"board on its last plan (level {lvl})"
         else:
-            p, basis = _thermostat_power(s, temp0, t_out), "thermostat (board in its fail-safe)"
-    return p, basis, float(next_temperature_f(temp0, t_out, p, s.epsilon, s.gamma_f_per_kw))
+            p, basis = _thermostat_power(s, temp0, t_out, gain), "thermostat (board in its fail-safe)"
+    return p, basis, float(next_temperature_f(temp0, t_out, p, s.epsilon, s.gamma_f_per_kw, **s.drive(gain)))
 
 
 def solve_window(cfg: RunConfig, window: Window, temp0, p_prev, events):
@@ -521,15 +532,17 @@ def solve_window(cfg: RunConfig, window: Window, temp0, p_prev, events):
     s = cfg.settings
     cmin = np.full(len(window.hours), s.comfort_min_f)
     cmax = np.full(len(window.hours), s.comfort_max_f)
+    gain = cfg.heat_gain_f(window.hours)
     try:
-        power, sol = solve_power(s, window.price, window.t_out, cmin, cmax, cfg.backend, temp0, p_prev)
+        power, sol = solve_power(s, window.price, window.t_out, cmin, cmax, cfg.backend, temp0, p_prev,
+                                 heat_gain_f=gain)
         return power, float(sol.objective)
     except InfeasibleError:
         events.append(("solver", f"the comfort zone cannot be kept from {temp0:.2f} °F (comfort_mode 'hard'); "
                                  "planned with the soft zone instead"))
         try:
             power, sol = solve_power(s.with_values(comfort_mode="soft"), window.price, window.t_out, cmin, cmax,
-                                     cfg.backend, temp0, p_prev)
+                                     cfg.backend, temp0, p_prev, heat_gain_f=gain)
             return power, float(sol.objective)
         except Exception as exc:  # noqa: BLE001 - any solver failure keeps the previous plan
             events.append(("solver", f"solver failed: {exc}; keeping the previous plan"))
@@ -743,6 +756,11 @@ def check_meta(cfg: RunConfig, log: RunLog, clock_name: str):
         raise InputError(f"this log was written for {meta['iso']} {meta['location']}, not {iso} {loc}; "
                          "use another --log", where=str(log.path))
     new = settings_json(cfg.settings)
+    if cfg.heat_gain_profile_f is not None:  # part of the model: a changed profile is a settings change
+        import json
+
+        new = json.dumps({**json.loads(new), "heat_gain_profile_f": [float(v) for v in cfg.heat_gain_profile_f]},
+                         sort_keys=True)
     changed = "settings" in meta and meta["settings"] != new
     log.set_meta(iso=iso, location=loc, port=cfg.port, horizon_h=cfg.horizon_h,
                  da_publish_hour=getattr(cfg.prices, "da_publish_hour", None), settings=new,

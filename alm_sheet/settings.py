@@ -17,6 +17,7 @@ from .errors import InputError
 MAX_HOURS = 8784  # a leap year of hourly rows
 MAX_ABS_PRICE = 1e6  # in the workbook's price unit; ERCOT's cap is 5,000 $/MWh
 TEMP_RANGE_F = (-100.0, 200.0)
+HEAT_GAIN_RANGE_F = (-200.0, 200.0)  # a balance offset of tens of °F is normal; hundreds is a typo
 
 # Accepted spellings of the two price units; the value is the factor to $/MWh.
 PRICE_UNITS = {
@@ -75,6 +76,20 @@ class Settings:
         """Lowest running power when the unit has unloading steps (min_part_load > 0)."""
         return max(self.p_min_kw, self.min_part_load * self.p_max_kw)
 
+    @property
+    def is_paper_model(self) -> bool:
+        """β = 1 and g = 0: the paper's T(k+1) = ε·T(k) + (1−ε)·(Tout(k) + γ·P(k))."""
+        return self.outdoor_coupling == 1.0 and self.heat_gain_f == 0.0
+
+    def drive(self, heat_gain_f=None) -> dict:
+        """The β/g keywords of the :mod:`alm_sheet.thermal` functions for this model.
+
+        ``heat_gain_f``: g per hour (°F, an array) where the hourly table has one; None uses
+        the constant ``self.heat_gain_f``.
+        """
+        return {"outdoor_coupling": self.outdoor_coupling,
+                "heat_gain_f": self.heat_gain_f if heat_gain_f is None else heat_gain_f}
+
     def with_values(self, **changes) -> "Settings":
         return replace(self, **changes)
 
@@ -100,7 +115,7 @@ class Settings:
         if not 0.0 <= self.outdoor_coupling <= 1.0:
             raise InputError(f"outdoor_coupling must be between 0 and 1, got {self.outdoor_coupling}",
                              where("outdoor_coupling"))
-        if not -200.0 <= self.heat_gain_f <= 200.0:  # a balance offset of tens of °F is normal; hundreds is a typo
+        if not HEAT_GAIN_RANGE_F[0] <= self.heat_gain_f <= HEAT_GAIN_RANGE_F[1]:
             raise InputError(f"heat_gain_f must be between -200 and 200 °F, got {self.heat_gain_f}",
                              where("heat_gain_f"))
         if self.p_min_kw < 0:
@@ -173,6 +188,9 @@ class HourlyInputs:
     comfort_max_f: np.ndarray
     price_rt: Optional[np.ndarray] = None
     labels: Sequence[str] = field(default=())  # where each hour lives, e.g. "Hourly!A4"
+    # g per hour (°F), already expanded (empty cells hold the constant); None: the constant
+    # Settings.heat_gain_f applies to every hour.
+    heat_gain_f: Optional[np.ndarray] = None
 
     @property
     def n_hours(self) -> int:
@@ -197,6 +215,18 @@ def expand_comfort(settings: Settings, n_hours: int, comfort_min=None, comfort_m
         mask = ~np.isnan(arr)
         target[mask] = arr[mask]
     return lo, hi
+
+
+def expand_heat_gain(settings: Settings, n_hours: int, heat_gain_hourly_f=None):
+    """Per-hour heat gain g (°F): the per-hour values where given (None/NaN = the constant), or
+    None when no hour has its own value (then ``settings.heat_gain_f`` applies throughout)."""
+    if heat_gain_hourly_f is None:
+        return None
+    arr = np.asarray(heat_gain_hourly_f, dtype=float)
+    if np.isnan(arr).all():
+        return None
+    return np.where(np.isnan(arr), float(settings.heat_gain_f), arr)
+
 
 
 def validate_hourly(hourly: HourlyInputs, where: Callable[[str, int], str] = lambda name, k: f"{name}[{k}]"):
@@ -234,6 +264,16 @@ def validate_hourly(hourly: HourlyInputs, where: Callable[[str, int], str] = lam
         if out.size:
             k = int(out[0])
             raise InputError(f"{name} {arr[k]:g} in hour {k} is outside the plausible range ({text})", where(name, k))
+    if hourly.heat_gain_f is not None:
+        gain = np.asarray(hourly.heat_gain_f, dtype=float)
+        if len(gain) != n:
+            raise InputError(f"heat_gain_hourly_f has {len(gain)} values for {n} hours",
+                             where("heat_gain_hourly_f", min(len(gain), n)))
+        out = np.flatnonzero(~np.isfinite(gain) | (gain < HEAT_GAIN_RANGE_F[0]) | (gain > HEAT_GAIN_RANGE_F[1]))
+        if out.size:
+            k = int(out[0])
+            raise InputError(f"heat_gain_hourly_f {gain[k]:g} in hour {k} is outside -200..200 °F (a balance offset "
+                             f"of tens of °F is normal)", where("heat_gain_hourly_f", k))
     bad = np.flatnonzero(hourly.comfort_min_f > hourly.comfort_max_f)
     if bad.size:
         k = int(bad[0])

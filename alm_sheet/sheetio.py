@@ -18,7 +18,7 @@ import numpy as np
 from . import contract as C
 from .errors import InputError
 from .plan import Plan
-from .settings import MAX_HOURS, HourlyInputs, Settings, expand_comfort, validate_hourly
+from .settings import MAX_HOURS, HourlyInputs, Settings, expand_comfort, expand_heat_gain, validate_hourly
 
 _REF = re.compile(r"^(?:'?(?P<sheet>[^'!]+)'?!)?\$?(?P<c1>[A-Z]{1,3})\$?(?P<r1>\d+)(?::\$?(?P<c2>[A-Z]{1,3})\$?(?P<r2>\d+))?$")
 
@@ -116,7 +116,7 @@ def read_settings(store: CellStore):
     """Settings plus the informational text inputs (timezone, location)."""
     values, where = {}, {}
     for scalar in C.SCALARS:
-        required = scalar.name not in ("timezone", "location")
+        required = scalar.name not in C.OPTIONAL_SCALARS
         resolved = _resolve(store, scalar.name, required=required)
         if resolved is None:
             values[scalar.name] = scalar.default
@@ -266,6 +266,8 @@ def read_inputs(store: CellStore):
             return None
         return np.array([np.nan if v is None else v for v in column_values(name, True)])
 
+    # Empty cells (or a workbook without the column) use the constant heat_gain_f.
+    heat_gain = expand_heat_gain(settings, n, optional_column("heat_gain_hourly_f"))
     cmin_hourly = optional_column("comfort_min_hourly_f")
     cmax_hourly = optional_column("comfort_max_hourly_f")
     # comfort_min_f / comfort_max_f may themselves name one cell per hour.
@@ -280,7 +282,7 @@ def read_inputs(store: CellStore):
                 cmax_hourly = arr if cmax_hourly is None else np.where(np.isnan(cmax_hourly), arr, cmax_hourly)
     lo, hi = expand_comfort(settings, n, cmin_hourly, cmax_hourly)
 
-    hourly = HourlyInputs(hours, price_da, t_out, lo, hi, price_rt)
+    hourly = HourlyInputs(hours, price_da, t_out, lo, hi, price_rt, heat_gain_f=heat_gain)
 
     def where_hour(name, k):
         ref = columns.get(name) or columns.get(f"{name.replace('_f', '')}_hourly_f") or columns["price_da_per_mwh"]
@@ -327,7 +329,6 @@ def inputs_digest(settings: Settings, hourly: HourlyInputs) -> str:
     spreadsheet app (15 digits, serial date-times) keeps its digest.
     """
     import hashlib
-    from dataclasses import astuple
 
     def text(v):
         if isinstance(v, dt.datetime):
@@ -336,9 +337,16 @@ def inputs_digest(settings: Settings, hourly: HourlyInputs) -> str:
             return "nan" if not math.isfinite(float(v)) else f"{float(v):.10g}"
         return str(v)
 
-    parts = [text(v) for v in astuple(settings)]
+    from dataclasses import fields
+
+    # β and g at the paper's values are left out, so a workbook optimized before they existed
+    # keeps its digest (and stays "current" for push).
+    parts = [text(getattr(settings, f.name)) for f in fields(settings)
+             if not (f.name in C.MODEL_SCALARS and getattr(settings, f.name) == f.default)]
     for column in (hourly.hour_start, hourly.price_da, hourly.t_out_f, hourly.comfort_min_f, hourly.comfort_max_f):
         parts.append(",".join(text(v) for v in column))
+    if hourly.heat_gain_f is not None:
+        parts.append("g:" + ",".join(text(v) for v in hourly.heat_gain_f))
     return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
 

@@ -318,6 +318,8 @@ def build_template(hours=None, prices=None, t_out=None, settings_overrides=None,
         ("Rated power Pmax", "20 kW", "80,000 Btu/h unit"),
         ("Comfort zone", "70–75 °F", "the user's choice"),
         ("Time step", "1 h", "horizon = number of hourly rows (24 by default)"),
+        ("Outdoor coupling β, heat gain g", "1, 0 °F", "not in the paper: T(k+1) = ε·T(k) + (1−ε)·(β·Tout(k) + "
+                                                        "γ·P(k) + g); β = 1, g = 0 is the paper's model"),
     )
     for j, (a, b, c) in enumerate(table, start=1):
         ws[f"A{table_row + j}"], ws[f"B{table_row + j}"], ws[f"D{table_row + j}"] = a, b, c

@@ -28,6 +28,11 @@ def _loop_options(p):
                         "'none': every DA price of the table is known")
     p.add_argument("--plant-epsilon", type=float, help="true ε of the room (default: the model's)")
     p.add_argument("--plant-gamma", type=float, help="true γ of the room, °F/kW (default: the model's)")
+    p.add_argument("--plant-outdoor-coupling", type=float, metavar="BETA",
+                   help="true β of the room, 0..1 (default: the model's)")
+    p.add_argument("--plant-heat-gain-f", type=float, metavar="G",
+                   help="true heat gain g of the room, °F, one constant (default: the model's, per hour if the "
+                        "workbook has a heat_gain_hourly_f column)")
     p.add_argument("--solver", choices=("auto",) + WINDOW_SOLVERS, default="auto",
                    help="auto: warm-started HiGHS for LPs, PuLP/CBC for part-load MILPs; "
                         "cbc / highs: rebuild the model every hour")
@@ -40,7 +45,9 @@ def _loop_options(p):
 
 def _options(args):
     return MpcOptions(horizon_h=args.horizon, horizon_mode=args.horizon_mode, da_publish_hour=args.da_publish_hour,
-                      plant_epsilon=args.plant_epsilon, plant_gamma_f_per_kw=args.plant_gamma, solver=args.solver,
+                      plant_epsilon=args.plant_epsilon, plant_gamma_f_per_kw=args.plant_gamma,
+                      plant_outdoor_coupling=args.plant_outdoor_coupling, plant_heat_gain_f=args.plant_heat_gain_f,
+                      solver=args.solver,
                       max_gap_h=args.max_gap, rt_gap_fill=args.rt_gap_fill,
                       hindsight_time_limit_s=args.hindsight_time_limit)
 
@@ -64,8 +71,8 @@ def register(subparsers):
     p.add_argument("--days", type=int, required=True, help="number of days")
     p.add_argument("--timezone", help="IANA zone of the days (default: the UTC offset of the price file)")
     p.add_argument("--settings", metavar="WORKBOOK",
-                   help="take ε, γ, limits and comfort from this workbook's Inputs; its per-hour comfort cells "
-                        "are applied by hour of day (a 24-row profile)")
+                   help="take ε, γ, β, g, limits and comfort from this workbook's Inputs; its per-hour comfort "
+                        "and heat gain cells are applied by hour of day (a 24-row profile)")
     p.add_argument("-o", "--output", help="scorecard workbook (default: backtest_<location>_<start>_<days>d.xlsx)")
     p.add_argument("--csv", help="scorecard CSV (default: next to the workbook, .csv)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -94,11 +101,12 @@ def cmd_mpc(args):
 
 def cmd_backtest(args):
     from ..atomic import atomic_path
-    from ..backtest import read_comfort_profile, run_backtest, write_scorecard_csv, write_scorecard_workbook
+    from ..backtest import (read_comfort_profile, read_heat_gain_profile, run_backtest, write_scorecard_csv,
+                            write_scorecard_workbook)
     from ..settings import Settings
 
     target, csv_target = _backtest_outputs(args)
-    settings, profile = Settings(), None
+    settings, profile, gain_profile = Settings(), None, None
     if args.settings:
         from ..sheetio import read_settings
         from ..workbook import _store
@@ -106,11 +114,13 @@ def cmd_backtest(args):
         store = _store(args.settings)
         settings, _timezone, _location, per_hour = read_settings(store)
         profile = read_comfort_profile(store, settings, per_hour)
+        gain_profile = read_heat_gain_profile(store, settings)
     options = _options(args)
     options.validate(settings)
     season, result, rows = run_backtest(args.prices, args.weather, args.location, args.start, args.days, settings,
                                         options, args.station, args.timezone, progress=not args.no_progress,
-                                        rt_location=args.rt_location, comfort_profile=profile)
+                                        rt_location=args.rt_location, comfort_profile=profile,
+                                        heat_gain_profile=gain_profile)
     info = {
         "title": f"{args.location} from {args.start}, {args.days} days",
         "location": args.location,
@@ -121,6 +131,7 @@ def cmd_backtest(args):
         "weather_hours_filled": season.weather_filled,
         "settings_from": args.settings or "defaults",
         "comfort_profile": f"by hour of day from {profile.source}" if profile else "constant",
+        "heat_gain_profile": f"by hour of day from {gain_profile.source}" if gain_profile else "constant",
         "_t_out": season.hourly.t_out_f,
     }
     # Both files or neither: the CSV's temp file is made (its folder proved writable) before the

@@ -181,7 +181,11 @@ def cmd_run(args):
     settings_path = Path(args.settings)
     if not settings_path.is_file():
         raise InputError("no such file", where=str(settings_path))
-    settings, timezone, _location, _ = read_settings(_store(settings_path))
+    from ..backtest import read_heat_gain_profile
+
+    store = _store(settings_path)
+    settings, timezone, _location, _ = read_settings(store)
+    gain_profile = read_heat_gain_profile(store, settings)  # g by hour of day, as the backtest applies it
     if not 1 <= args.horizon <= 48:
         raise InputError(f"horizon must be 1..48 hours (what the board holds), got {args.horizon}",
                          where="--horizon")
@@ -235,7 +239,7 @@ def cmd_run(args):
     cfg = RunConfig(settings=settings, prices=prices, outdoor=outdoor, port=args.port,
                     log_path=log_path, code=_code(args.code), horizon_h=args.horizon, solver=args.solver,
                     board_timeout_s=args.board_timeout, board_retries=args.board_retries, backoff_s=args.backoff,
-                    say=say)
+                    say=say, heat_gain_profile_f=None if gain_profile is None else tuple(gain_profile.heat_gain_f))
     stop = threading.Event()
     received = []
     with _stop_on_signals(stop, lambda line: print(line, file=sys.stderr, flush=True), received):

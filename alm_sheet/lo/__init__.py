@@ -324,7 +324,7 @@ def check_contract(store) -> None:
         raise InputError(f"has no sheet '{C.INPUTS_SHEET}': not an alm-sheet workbook ('alm-sheet new' writes one)",
                          where=store.label)
     for scalar in C.SCALARS:
-        _resolve(store, scalar.name, required=scalar.name not in ("timezone", "location"))
+        _resolve(store, scalar.name, required=scalar.name not in C.OPTIONAL_SCALARS)
     for column in C.HOURLY_COLUMNS:
         _resolve(store, column.name, required=column.required)
 
