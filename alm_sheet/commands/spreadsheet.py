@@ -98,7 +98,9 @@ def cmd_lo_install(args):
 def _lo_env():
     """Environment for LibreOffice: without this interpreter's folders on PATH (with a pyenv
     Python first on PATH, LibreOffice's embedded Python fails inside the script with bad_alloc)."""
-    prefixes = {str(Path(p).resolve()) for p in (sys.prefix, sys.base_prefix)}
+    # Not the distribution's own prefix (a venv made from /usr/bin/python3 has base prefix /usr):
+    # dropping /usr/bin would leave the soffice launcher script without its tools (exit 127).
+    prefixes = {str(Path(p).resolve()) for p in (sys.prefix, sys.base_prefix)} - {"/usr", "/"}
     keep = [d for d in os.environ.get("PATH", "").split(os.pathsep)
             if d and not any(str(Path(d).resolve()).startswith(p) for p in prefixes) and "pyenv" not in d]
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYENV")}
