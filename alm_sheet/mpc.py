@@ -281,6 +281,7 @@ class MpcResult:
     options: MpcOptions
     solver: str
     notes: list = field(default_factory=list)
+    heat_gain_f: Optional[np.ndarray] = None  # the model's g per hour (°F); None: settings.heat_gain_f
 
     @property
     def n_hours(self):
@@ -513,5 +514,5 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
         n_forecast=n_forecast, snapshot_power_kw=snap_p, snapshot_price=snap_price, snapshot_forecast=snap_fc,
         power_da_plan_kw=p_da, temp_da_plan_f=temp_da, power_perfect_kw=p_hind, temp_perfect_f=temp_hind,
         power_inelastic_kw=p_in, temp_inelastic_f=temp_in, day=day, settings=settings, options=options,
-        solver=getattr(solver, "name", str(solver)), notes=notes,
+        solver=getattr(solver, "name", str(solver)), notes=notes, heat_gain_f=gain,
     )

@@ -44,6 +44,7 @@ SUMMARY = (
     ("mpc_rt_hours_filled", "RT hours missing and filled", "h"),
     ("mpc_solver", "Solver", ""),
     ("mpc_solved_at", "Solved at", "local time"),
+    ("mpc_plant", "Room (plant) model", "T(k+1) = ε·T + (1−ε)·(β·Tout + γ·P + g)"),
 )
 SUMMARY_ROW = {name: SUMMARY_FIRST_ROW + i for i, (name, _, _) in enumerate(SUMMARY)}
 
@@ -82,6 +83,17 @@ def _plain(values):
             (x.item() if isinstance(x, np.generic) else x for x in values)]
 
 
+def _plant_text(result: MpcResult) -> str:
+    """The room the loop ran on, and the model when they differ (--plant-* options)."""
+    from .mpc import plant_settings
+
+    model, plant = result.settings, plant_settings(result.settings, result.options)
+    per_hour = result.heat_gain_f is not None
+    model_text = model.model_text(per_hour)
+    plant_text = plant.model_text(per_hour and result.options.plant_heat_gain_f is None)
+    return f"the model: {model_text}" if plant_text == model_text else f"{plant_text} (model: {model_text})"
+
+
 def write_mpc_cells(store, result: MpcResult, solved_at: str):
     """Write the MPC sheets' cells and defined names through any cell store (openpyxl, xlwings,
     LibreOffice). The store's ``add_sheet`` creates each sheet, or empties it when it exists."""
@@ -102,6 +114,7 @@ def write_mpc_cells(store, result: MpcResult, solved_at: str):
         "mpc_rt_hours_filled": int(result.rt_filled.sum()),
         "mpc_solver": result.solver,
         "mpc_solved_at": solved_at,
+        "mpc_plant": _plant_text(result),
     }
     for name, label, unit in SUMMARY:
         row = SUMMARY_ROW[name]

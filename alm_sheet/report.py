@@ -13,8 +13,9 @@ from .plan import Plan
 FORMATS = ("png", "pdf")
 
 
-def render_report(plan: Plan, hours, title: str, target, fmt: str | None = None):
-    """Draw Figs. 3-5 and the cost summary for ``plan`` into ``target`` (PNG or PDF)."""
+def render_report(plan: Plan, hours, title: str, target, fmt: str | None = None, model: str = ""):
+    """Draw Figs. 3-5 and the cost summary for ``plan`` into ``target`` (PNG or PDF);
+    ``model`` is the room model in one line (Settings.model_text)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -36,6 +37,7 @@ def render_report(plan: Plan, hours, title: str, target, fmt: str | None = None)
         f"Energy {plan.energy_elastic_kwh:,.1f} kWh vs {plan.energy_inelastic_kwh:,.1f} kWh   "
         f"Discomfort {plan.discomfort_f_h:.2f} °F·h (baseline {plan.discomfort_inelastic_f_h:.2f})   "
         f"Solver {plan.solver}: {plan.solver_status}"
+        + (f"\nRoom model: {model}" if model else "")
     )
     head.text(0, 0.5, summary, va="center", fontsize=10, parse_math=False)
     edges = np.arange(plan.n_hours + 1)  # hour k is drawn from k to k+1, the last one too

@@ -81,6 +81,12 @@ class Settings:
         """β = 1 and g = 0: the paper's T(k+1) = ε·T(k) + (1−ε)·(Tout(k) + γ·P(k))."""
         return self.outdoor_coupling == 1.0 and self.heat_gain_f == 0.0
 
+    def model_text(self, per_hour_gain: bool = False) -> str:
+        """The room model in one line, e.g. 'ε 0.8, γ −1.5 °F/kW, β 1, g 0 °F'."""
+        gain = "g per hour (heat_gain_hourly_f)" if per_hour_gain else f"g {self.heat_gain_f:g} °F"
+        return (f"ε {self.epsilon:g}, γ {self.gamma_f_per_kw:g} °F/kW, β {self.outdoor_coupling:g}, "
+                f"{gain}").replace("-", "−")
+
     def drive(self, heat_gain_f=None) -> dict:
         """The β/g keywords of the :mod:`alm_sheet.thermal` functions for this model.
 

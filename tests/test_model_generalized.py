@@ -365,3 +365,21 @@ def test_calc_button_optimize_honours_beta_g(tmp_path, run_cli):
     np.testing.assert_allclose([rs[f"D{first + k}"].value for k in range(24)], plan.temp_elastic_f, atol=1e-6)
     np.testing.assert_allclose([rs[f"H{first + k}"].value for k in range(1, 24)], 72.0, atol=1e-6)
     assert rs[f"B{C.SUMMARY_ROW['cost_elastic']}"].value == pytest.approx(plan.cost_elastic, abs=1e-6)
+
+
+# ---------------------------------------------------------------- what the sheets and the report say
+
+def test_mpc_sheet_and_report_name_the_room_model(tmp_path, run_cli):
+    import subprocess
+
+    code, out, err = run_cli("mpc", WEEK, "-o", tmp_path / "m.xlsx", "--horizon", "6", "--plant-outdoor-coupling",
+                             "0.5", "--plant-heat-gain-f", "30")
+    assert code == 0, err
+    wb = openpyxl.load_workbook(tmp_path / "m.xlsx")
+    sheet, cell = wb.defined_names["mpc_plant"].attr_text.replace("$", "").split("!")
+    assert wb[sheet][cell].value == "ε 0.8, γ −1.5 °F/kW, β 0.5, g 30 °F (model: ε 0.8, γ −1.5 °F/kW, β 1, g 0 °F)"
+    book = set_inputs(HOT, tmp_path / "g.xlsx", outdoor_coupling=BETA, heat_gain_f=G)
+    code, out, err = run_cli("report", book, "-o", tmp_path / "r.pdf")
+    assert code == 0, err
+    text = subprocess.run(["pdftotext", str(tmp_path / "r.pdf"), "-"], capture_output=True, text=True).stdout
+    assert "Room model: ε 0.8, γ −1.5 °F/kW, β 0.06, g 68 °F" in text

@@ -146,6 +146,7 @@ def cmd_report(args):
     except InfeasibleError as exc:
         raise InfeasibleError(f"{source}: {exc}") from None
     title = f"alm-sheet report: {source.name}" + (f" ({info['location']})" if info.get("location") else "")
-    render_report(plan, hourly.hour_start, title, target, fmt)
+    render_report(plan, hourly.hour_start, title, target, fmt,
+                  model=settings.model_text(per_hour_gain=hourly.heat_gain_f is not None))
     print(f"wrote {target}")
     return 0
