@@ -383,3 +383,34 @@ def test_mpc_sheet_and_report_name_the_room_model(tmp_path, run_cli):
     assert code == 0, err
     text = subprocess.run(["pdftotext", str(tmp_path / "r.pdf"), "-"], capture_output=True, text=True).stdout
     assert "Room model: ε 0.8, γ −1.5 °F/kW, β 0.06, g 68 °F" in text
+
+
+def test_excel_buttons_honour_beta_g(tmp_path, run_cli):
+    """Optimize and Run MPC through the xlwings store (over the stand-in object model of
+    test_spreadsheet_xl) give what the command line gives for a generalized room."""
+    from alm_sheet import xl
+    from alm_sheet.workbook import open_workbook, save_workbook
+    from test_spreadsheet_xl import _Book, _outputs, _values_of
+
+    gain = [float(v) for v in AFTERNOON_GAIN]
+    book = set_inputs(HOT, tmp_path / "g.xlsx", hourly_gain=gain, outdoor_coupling=BETA, heat_gain_f=G)
+    code, _, err = run_cli("optimize", book, "-o", tmp_path / "cli.xlsx")
+    assert code == 0, err
+    wb = open_workbook(book)
+    ok, message = xl.press("optimize", xl.XlwingsStore(_Book(wb, book.name)))
+    assert ok, message
+    save_workbook(wb, tmp_path / "pressed.xlsx")
+    assert _outputs(tmp_path / "pressed.xlsx") == _outputs(tmp_path / "cli.xlsx")
+    temps = _values_of(tmp_path / "pressed.xlsx", "temp_inelastic_f")
+    np.testing.assert_allclose(np.ravel(temps)[1:], 72.0, atol=1e-9)
+
+    week_book = set_inputs(WEEK, tmp_path / "w.xlsx", outdoor_coupling=0.5, heat_gain_f=30.0)
+    code, _, err = run_cli("mpc", week_book, "-o", tmp_path / "wcli.xlsx", "--horizon", "24")
+    assert code == 0, err
+    wb = open_workbook(week_book)
+    ok, message = xl.press("run_mpc", xl.XlwingsStore(_Book(wb, week_book.name)))
+    assert ok, message
+    save_workbook(wb, tmp_path / "wpressed.xlsx")
+    for name in ("mpc_power_kw", "mpc_temp_f", "cost_realized_rt", "mpc_plant"):
+        assert _values_of(tmp_path / "wpressed.xlsx", name) == _values_of(tmp_path / "wcli.xlsx", name), name
+    assert _values_of(tmp_path / "wpressed.xlsx", "mpc_plant") == "the model: ε 0.8, γ −1.5 °F/kW, β 0.5, g 30 °F"
