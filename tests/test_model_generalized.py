@@ -286,9 +286,18 @@ def test_cli_mpc_plant_options(tmp_path, run_cli):
                              "--plant-outdoor-coupling", "0.5", "--plant-heat-gain-f", "30")
     assert code == 0, err
     settings, hourly, _ = read_workbook(tmp_path / "m.xlsx")
-    ws = openpyxl.load_workbook(tmp_path / "m.xlsx", data_only=False)["MPC"]
-    header = [c.value for c in ws[3]] if ws.max_row > 3 else []
-    assert header  # the MPC sheet was written
+    wb = openpyxl.load_workbook(tmp_path / "m.xlsx")
+
+    def column(name):
+        sheet, cells = wb.defined_names[name].attr_text.replace("$", "").split("!")
+        return np.array([c[0].value for c in wb[sheet.strip("'")][cells]], dtype=float)
+
+    power, temp = column("mpc_power_kw"), column("mpc_temp_f")
+    # The room written to the MPC sheet is the plant's (β 0.5, g 30 °F), driven by the applied power.
+    np.testing.assert_allclose(temp, simulate_temperature_f(settings.t_initial_f, hourly.t_out_f, power,
+                                                            settings.epsilon, settings.gamma_f_per_kw, 0.5, 30.0),
+                               atol=1e-9)
+    assert f"-> {tmp_path / 'm.xlsx'}" in out
     code, out, err = run_cli("mpc", WEEK, "-o", tmp_path / "m2.xlsx", "--plant-outdoor-coupling", "2")
     assert code == 2 and "--plant-outdoor-coupling: true outdoor_coupling must be between 0 and 1" in err
     code, out, err = run_cli("mpc", WEEK, "-o", tmp_path / "m2.xlsx", "--plant-heat-gain-f", "900")
@@ -414,3 +423,21 @@ def test_excel_buttons_honour_beta_g(tmp_path, run_cli):
     for name in ("mpc_power_kw", "mpc_temp_f", "cost_realized_rt", "mpc_plant"):
         assert _values_of(tmp_path / "wpressed.xlsx", name) == _values_of(tmp_path / "wcli.xlsx", name), name
     assert _values_of(tmp_path / "wpressed.xlsx", "mpc_plant") == "the model: ε 0.8, γ −1.5 °F/kW, β 0.5, g 30 °F"
+
+
+def test_fetch_into_keeps_the_heat_gain_of_the_hours_it_keeps(tmp_path):
+    """Prices filled into the workbook (fetch --into, the Fetch button) keep each hour's g by its
+    time stamp, like its outdoor temperature; new hours leave the cell empty (the constant)."""
+    from alm_sheet.prices.into import fill_store
+    from alm_sheet.workbook import _store, save_workbook
+
+    gain = [float(v) for v in AFTERNOON_GAIN]
+    book = set_inputs(HOT, tmp_path / "g.xlsx", hourly_gain=gain, heat_gain_f=G, outdoor_coupling=BETA)
+    _, hourly, _ = read_workbook(book)
+    hours = [hourly.hour_start[0] + dt.timedelta(hours=12 + k) for k in range(24)]  # 12 h later
+    store = _store(book)
+    fill_store(store, {"hour_start": hours, "price_da_per_mwh": [30.0] * 24}, "HB_HOUSTON", reuse_by_hour=True)
+    save_workbook(store.wb, tmp_path / "filled.xlsx")
+    _, filled, _ = read_workbook(tmp_path / "filled.xlsx")
+    np.testing.assert_array_equal(filled.heat_gain_f[:12], gain[12:])
+    np.testing.assert_array_equal(filled.heat_gain_f[12:], gain[:12])  # copied by clock hour, as Tout is

@@ -4,7 +4,7 @@ The fetched hours *replace* the hourly table (a 24-h fetch into a 168-h table le
 table). Every other hourly column is rewritten with it, so the table never mixes days:
 
 * a price column whose market was not fetched is cleared;
-* outdoor temperatures and per-hour comfort limits are kept for the hours whose hour start is
+* outdoor temperatures, per-hour comfort limits and heat gains are kept for the hours whose hour start is
   unchanged (matched by time stamp, not by row); for new hours they are left empty for the user
   to fill, or, with ``reuse_by_hour``, copied from the old table's row of the same clock hour
   (a design-day profile, said so in the notes);
@@ -22,7 +22,7 @@ from ..errors import InputError
 from ..sheetio import parse_ref, write_hourly_columns
 
 PRICE_COLUMNS = {"DA": "price_da_per_mwh", "RT": "price_rt_per_mwh"}
-CARRIED = ("t_out_f", "comfort_min_hourly_f", "comfort_max_hourly_f")
+CARRIED = ("t_out_f", "comfort_min_hourly_f", "comfort_max_hourly_f", "heat_gain_hourly_f")
 STALE_PREFIX = "stale:"
 
 
