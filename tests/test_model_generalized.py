@@ -441,3 +441,15 @@ def test_fetch_into_keeps_the_heat_gain_of_the_hours_it_keeps(tmp_path):
     _, filled, _ = read_workbook(tmp_path / "filled.xlsx")
     np.testing.assert_array_equal(filled.heat_gain_f[:12], gain[12:])
     np.testing.assert_array_equal(filled.heat_gain_f[12:], gain[:12])  # copied by clock hour, as Tout is
+
+
+def test_calc_button_on_an_old_workbook(tmp_path, run_cli):
+    """A workbook saved before the new inputs existed passes the Calc script's contract check and
+    optimizes to the paper's plan."""
+    shutil.copy(OLD_HOT, tmp_path / "old.xlsx")
+    code, out, err = run_cli("lo-press", tmp_path / "old.xlsx", "-o", tmp_path / "old_calc.xlsx")
+    assert code == 0, err
+    rs = openpyxl.load_workbook(tmp_path / "old_calc.xlsx", data_only=True)["Results"]
+    plan = make_plan(*read_workbook(HOT)[:2])
+    np.testing.assert_allclose([rs[f"C{C.RESULTS_FIRST_ROW + k}"].value for k in range(24)], plan.power_elastic_kw,
+                               atol=1e-6)
