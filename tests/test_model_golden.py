@@ -72,3 +72,17 @@ def test_input_digests_unchanged():
 
     for name, digest in GOLDEN["digests"].items():
         assert inputs_digest(*read_workbook(make_golden.SAMPLES / name)[:2]) == digest, name
+
+
+def test_run_service_unchanged(tmp_path):
+    """Six simulated hours of `alm-sheet run` on the virtual board (an old-format settings workbook,
+    prices from a file, 95 °F) and the run-report comparisons: as recorded on the unchanged code."""
+    import make_golden_run
+    from alm_sheet.cli import main
+
+    golden = json.loads((FIXTURES / "golden_run.json").read_text())
+    record = make_golden_run.run_and_record(tmp_path, main)
+    assert len(record["rows"]) == len(golden["rows"]) == 6
+    for got, want in zip(record["rows"], golden["rows"]):
+        assert_same(got, want)
+    assert_same(record["report"], golden["report"])
