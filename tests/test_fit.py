@@ -1,0 +1,294 @@
+"""`alm-sheet fit`: the room model identified from logs (tidy CSV, ecobee export, run log)."""
+
+import datetime as dt
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import openpyxl
+import pytest
+
+from fit_sim import RATED_KW, TRUE, simulate, write_ecobee, write_tidy
+
+FIXTURES = Path(__file__).resolve().parent / "fixtures" / "thermostat"
+ECOBEE_FIXTURE = FIXTURES / "ecobee3_excerpt_2016-07-10_0000-0355.csv"
+MODEL_ROWS = {"epsilon": "fit_epsilon", "outdoor_coupling": "fit_outdoor_coupling",
+              "gamma_f_per_kw": "fit_gamma_f_per_kw", "heat_gain_f": "fit_heat_gain_f"}
+
+
+@pytest.fixture(scope="module")
+def home():
+    return simulate()
+
+
+def _named(wb, name):
+    ref = wb.defined_names[name].attr_text
+    sheet, cell = ref.split("!")
+    return wb[sheet], cell.replace("$", "")
+
+
+def _value(wb, name):
+    ws, cell = _named(wb, name)
+    return ws[cell].value
+
+
+def _interval(wb, name):
+    ws, cell = _named(wb, name)
+    row = ws[cell].row
+    return ws.cell(row=row, column=3).value, ws.cell(row=row, column=4).value
+
+
+def test_fit_recovers_the_true_model_from_a_logger_csv(tmp_path, run_cli, home):
+    log = write_tidy(tmp_path / "home.csv", *home[:4])
+    code, out, err = run_cli("fit", log, "-o", tmp_path / "model.xlsx")
+    assert code == 0, err
+    assert "95 % interval" in out and "quality: good" in out
+    wb = openpyxl.load_workbook(tmp_path / "model.xlsx")
+    for param, name in MODEL_ROWS.items():
+        lo, hi = _interval(wb, name)
+        assert lo <= TRUE[param] <= hi, (param, lo, _value(wb, name), hi)
+        assert _value(wb, param) == pytest.approx(_value(wb, name))  # the Inputs got the fitted value
+    # held-out tail: the model beats "the temperature stays where it is" by far, 24 h ahead
+    assert _value(wb, "fit_rmse_24h_f") < 0.3 * _value(wb, "fit_rmse_24h_persistence_f")
+    assert _value(wb, "fit_rmse_1h_f") < 0.2
+    assert _value(wb, "fit_quality") == "good"
+    assert 400 < _value(wb, "fit_hours") < 28 * 24
+    assert len(wb["Model"]._charts) == 1
+
+
+def test_ecobee_layout_gives_the_same_model_as_the_csv(tmp_path, run_cli, home):
+    times, measured, t_out, power, runtime = home
+    empty = list(range(3000, 3010)) + list(range(5000, 5003))  # the thermostat reported nothing
+    eco = write_ecobee(tmp_path / "report.csv", times, measured, t_out, runtime, empty_rows=empty)
+    m2 = measured.copy()
+    m2[empty] = np.nan
+    p2 = runtime.copy()
+    p2[empty] = np.nan
+    tidy = tmp_path / "runtime.csv"
+    lines = ["timestamp,t_in_f,t_out_f,cool_runtime_s"]
+    for t, m, o, r in zip(times, m2, t_out, p2):
+        lines.append(f"{t.isoformat()},{'' if math.isnan(m) else m},{o},{'' if math.isnan(r) else f'{r:g}'}")
+    tidy.write_text("\n".join(lines) + "\n")
+    code, out_e, err = run_cli("fit", eco, "--rated-kw", RATED_KW, "--tz", "America/Chicago", "-o",
+                               tmp_path / "eco.xlsx")
+    assert code == 0, err
+    code, out_t, err = run_cli("fit", tidy, "--rated-kw", RATED_KW, "-o", tmp_path / "tidy.xlsx")
+    assert code == 0, err
+    assert out_e.splitlines()[:-1] == out_t.splitlines()[:-1]  # same numbers: local time read right
+    wb = openpyxl.load_workbook(tmp_path / "eco.xlsx")
+    for param, name in MODEL_ROWS.items():
+        lo, hi = _interval(wb, name)
+        assert lo <= TRUE[param] <= hi, (param, lo, hi)
+    # without the zone, an ecobee export is refused at its header line
+    code, _, err = run_cli("fit", eco, "--rated-kw", RATED_KW)
+    assert code == 2 and "report.csv: line 6" in err and "--tz" in err
+
+
+def test_ecobee_fixture_header_rows_and_empty_readings():
+    from alm_sheet.identification.fit import read_log
+
+    r = read_log(ECOBEE_FIXTURE, tz="America/Chicago", rated_kw=3.0)
+    assert r.n_rows == 48 and r.step_s == 300
+    first = dt.datetime.fromtimestamp(r.time_s[0], dt.timezone.utc)
+    assert first == dt.datetime(2016, 7, 10, 5, 0, tzinfo=dt.timezone.utc)  # 0:00 CDT
+    assert list(r.line[:2]) == [7, 8]
+    at_125 = int(np.flatnonzero(r.line == 24)[0])  # 1:25, a row with only the outdoor values
+    assert math.isnan(r.temp_f[at_125]) and math.isnan(r.power_kw[at_125]) and r.t_out_f[at_125] == 61.6
+    assert r.temp_f[0] == 76.9 and r.t_out_f[0] == 63.7 and r.power_kw[0] == 0.0
+
+
+def test_ecobee_fixture_is_too_short_to_fit(run_cli):
+    code, _, err = run_cli("fit", ECOBEE_FIXTURE, "--rated-kw", 3, "--tz", "America/Chicago")
+    assert code == 2 and "too short" in err and ECOBEE_FIXTURE.name in err
+
+
+def _csv(tmp_path, text, name="bad.csv"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+GOOD_ROWS = "".join(f"2023-07-01T{h:02d}:00:00-05:00,75.0,90,1.0\n" for h in range(3))
+
+
+@pytest.mark.parametrize("text, where, words", [
+    ("timestamp,t_in_f,ac_power_kw\n2023-07-01T00:00:00-05:00,75,1\n", "line 1", "t_out_f"),
+    ("timestamp,t_in_f,t_out_f\n2023-07-01T00:00:00-05:00,75,90\n", "line 1", "ac_power_kw"),
+    ("timestamp,t_in_f,t_out_f,ac_power_kw\n" + GOOD_ROWS + "2023-07-01 3 pm,75,90,1\n", "line 5", "ISO 8601"),
+    ("timestamp,t_in_f,t_out_f,ac_power_kw\n" + GOOD_ROWS + "2023-07-01T03:00:00,75,90,1\n", "line 5", "UTC offset"),
+    ("timestamp,t_in_f,t_out_f,ac_power_kw\n" + GOOD_ROWS + "2023-07-01T03:00:00-05:00,warm,90,1\n", "line 5",
+     "not a number"),
+    ("timestamp,t_in_f,t_out_f,ac_power_kw\n" + GOOD_ROWS + "2023-07-01T01:00:00-05:00,75,90,1\n", "line 5",
+     "earlier than"),
+    ("timestamp,t_in_f,t_out_f,cool_runtime_s\n" + GOOD_ROWS, "line 1", "--rated-kw"),
+    ("timestamp,t_in_f,t_out_f,ac_power_kw\n" + "".join(
+        f"2023-07-0{1 + d}T00:00:00-05:00,75,90,1\n" for d in range(3)), "line 3", "1 to 60 min"),
+    ("timestamp,t_in_f,t_out_f,ac_power_kw\n" + GOOD_ROWS, "bad.csv", "too short"),
+    ("Time,Inside\n1,2\n", "line 1", "not a log fit can read"),
+])
+def test_bad_logs_are_exit_2_with_file_and_line(tmp_path, run_cli, text, where, words):
+    log = _csv(tmp_path, text)
+    book = tmp_path / "book.xlsx"
+    run_cli("new", book)
+    before = book.read_bytes()
+    code, out, err = run_cli("fit", log, "--into", book)
+    assert code == 2, (code, out, err)
+    assert where in err and words in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert book.read_bytes() == before  # nothing written
+
+
+def test_implausible_rows_are_reported_with_their_line_and_left_out(tmp_path, run_cli, home):
+    times, measured, t_out, power, _ = home
+    m = measured.copy()
+    m[98] = 250.0  # line 100 of the file (header is line 1)
+    log = write_tidy(tmp_path / "spike.csv", times, m, t_out, power)
+    code, out, err = run_cli("fit", log)
+    assert code == 0, err
+    assert "spike.csv: line 100: room temperature 250 °F is implausible" in err
+    assert "quality: good" in out
+
+
+def test_a_thermostat_holding_the_room_constant_gives_a_weak_model_warning(tmp_path, run_cli):
+    times, measured, t_out, power, _ = simulate(days=14, seed=5, hold=True, sensor_noise_f=0.0,
+                                                process_noise_f=0.01)
+    log = write_tidy(tmp_path / "flat.csv", times, measured, t_out, power)
+    code, out, err = run_cli("fit", log, "-o", tmp_path / "flat.xlsx")
+    assert code == 0, err
+    assert "warning: the thermostat held the room nearly constant" in err
+    assert "quality: weak" in out
+    wb = openpyxl.load_workbook(tmp_path / "flat.xlsx")
+    assert _value(wb, "fit_quality") == "weak"
+
+
+def test_too_few_days_warns_and_short_default_holdout(tmp_path, run_cli):
+    times, measured, t_out, power, _ = simulate(days=3, seed=2)
+    log = write_tidy(tmp_path / "short.csv", times, measured, t_out, power)
+    code, out, err = run_cli("fit", log)
+    assert code == 0, err
+    assert "usable hours to fit: a week or more" in err and "quality: weak" in out
+    assert "held-out last 1" in out  # a quarter of 3 days: 18 h
+    code, _, err = run_cli("fit", log, "--holdout-days", 3)
+    assert code == 2 and "lower --holdout-days" in err
+
+
+def test_fit_into_then_optimize_uses_the_fitted_model(tmp_path, run_cli, home):
+    from alm_sheet.thermal import thermostat_schedule
+    from alm_sheet.workbook import read_workbook
+
+    book = tmp_path / "book.xlsx"
+    run_cli("new", book)
+    log = write_tidy(tmp_path / "home.csv", *home[:4])
+    copy = tmp_path / "copy.xlsx"
+    before = book.read_bytes()
+    code, _, err = run_cli("fit", log, "--into", book, "-o", copy)
+    assert code == 0, err
+    assert book.read_bytes() == before  # -o leaves the input byte-identical
+    code, _, err = run_cli("fit", log, "--into", book)
+    assert code == 0, err
+    code, out, err = run_cli("optimize", book)
+    assert code == 0, err
+    settings, hourly, _ = read_workbook(book)
+    wb = openpyxl.load_workbook(book)
+    assert settings.epsilon == pytest.approx(_value(wb, "fit_epsilon"))
+    assert settings.gamma_f_per_kw == pytest.approx(_value(wb, "fit_gamma_f_per_kw"))
+    assert _value(wb, "outdoor_coupling") == pytest.approx(_value(wb, "fit_outdoor_coupling"))
+    assert _value(wb, "heat_gain_f") == pytest.approx(_value(wb, "fit_heat_gain_f"))
+    # the baseline in Results is the thermostat of the model the workbook now holds
+    power, _ = thermostat_schedule(settings.t_initial_f, hourly.t_out_f, settings.t_set_f, settings.epsilon,
+                                   settings.gamma_f_per_kw, settings.p_min_kw, settings.p_max_kw,
+                                   outdoor_coupling=getattr(settings, "outdoor_coupling", 1.0),
+                                   heat_gain_f=getattr(settings, "heat_gain_f", 0.0))
+    ws, cell = _named(wb, "power_inelastic_kw")
+    col = "".join(c for c in cell.split(":")[0] if c.isalpha())
+    first = int("".join(c for c in cell.split(":")[0] if c.isdigit()))
+    results = [ws[f"{col}{first + k}"].value for k in range(len(power))]
+    assert results == pytest.approx(list(power), abs=1e-6)
+    # re-fitting replaces the Model sheet rather than adding another
+    code, _, err = run_cli("fit", log, "--into", book)
+    assert code == 0 and openpyxl.load_workbook(book).sheetnames.count("Model") == 1
+
+
+def test_fit_output_refuses_overwriting_a_log(tmp_path, run_cli, home):
+    log = write_tidy(tmp_path / "home.csv", *home[:4])
+    before = log.read_bytes()
+    code, _, err = run_cli("fit", log, "-o", log)
+    assert code == 2 and log.read_bytes() == before
+
+
+def test_run_log_with_measured_temperatures(tmp_path, run_cli):
+    """The run log of `alm-sheet run` (current schema) with the measured-temperature columns the
+    state feedback adds."""
+    import sqlite3
+
+    from alm_sheet.runlog import RunLog, hour_key
+    from alm_sheet.thermal import next_temperature_f
+
+    rng = np.random.default_rng(7)
+    path = tmp_path / "run.sqlite"
+    start = dt.datetime(2023, 7, 1, 5, tzinfo=dt.timezone.utc)
+    n = 24 * 21
+    temp = 76.0
+    with RunLog.open(path) as log:
+        for k in range(n):
+            hour = start + dt.timedelta(hours=k)
+            t_out = 82 + 10 * math.sin(2 * math.pi * ((k - 4) % 24 - 9) / 24) + rng.normal(0, 1)
+            level = int(rng.integers(0, 21)) if k % 24 in range(8, 20) else int(rng.integers(0, 6))
+            power = level / 20 * 5.0
+            basis = "thermostat (board in its fail-safe)" if k % 50 == 49 else "level sent"
+            log.append({"hour_utc": hour_key(hour), "hour_local": hour.isoformat(), "kind": "step",
+                        "t_out_f": t_out, "temp_start_f": temp, "power_est_kw": power, "power_basis": basis,
+                        "level_sent": level})
+            with log.transaction() as c:
+                if k == 0:
+                    for col, kind in (("room_temp_measured_f", "REAL"), ("room_temp_predicted_f", "REAL"),
+                                      ("room_temp_source", "TEXT")):
+                        c.execute(f"ALTER TABLE steps ADD COLUMN {col} {kind}")
+                measured = None if k % 40 == 39 else round(temp + rng.normal(0, 0.02), 2)
+                c.execute("UPDATE steps SET room_temp_measured_f = ?, room_temp_source = ? WHERE hour_utc = ?",
+                          (measured, "board sensor" if measured is not None else "predicted", hour_key(hour)))
+            temp = next_temperature_f(temp, t_out, power, TRUE["epsilon"], TRUE["gamma_f_per_kw"],
+                                      TRUE["outdoor_coupling"], TRUE["heat_gain_f"]) + rng.normal(0, 0.05)
+    code, out, err = run_cli("fit", path, "-o", tmp_path / "model.xlsx")
+    assert code == 0, err
+    assert "hours with only the thermostat model's power estimate left out" in err
+    wb = openpyxl.load_workbook(tmp_path / "model.xlsx")
+    for param, name in MODEL_ROWS.items():
+        lo, hi = _interval(wb, name)
+        assert lo <= TRUE[param] <= hi, (param, lo, hi)
+    # a run log without measured temperatures says so
+    old = tmp_path / "old.sqlite"
+    with RunLog.open(old) as log:
+        log.append({"hour_utc": hour_key(start), "hour_local": start.isoformat(), "kind": "step"})
+    code, _, err = run_cli("fit", old)
+    assert code == 2 and "no measured room temperatures" in err
+    del sqlite3
+
+
+def test_constrained_solver_matches_a_general_qp_solver():
+    """The exact active-set solve against scipy's SLSQP on data that push β above 1 and γ above 0."""
+    from scipy.optimize import minimize
+
+    from alm_sheet.identification.lsq import fit_from_design, physical
+
+    rng = np.random.default_rng(1)
+    for case in range(6):
+        n = 200
+        x = np.column_stack([rng.normal(75, 2, n), rng.normal(85, 6, n), rng.uniform(0, 4, n), np.ones(n)])
+        theta_true = [(0.7, 0.5, 0.2, 3.0), (0.9, 0.02, -0.5, 7.0), (0.5, 0.1, -1.0, 30.0)][case % 3]
+        y = x @ np.array(theta_true) + rng.normal(0, 0.3, n)
+        fit = fit_from_design(x, y)
+        cons = [{"type": "ineq", "fun": lambda t: t[0] - 1e-3}, {"type": "ineq", "fun": lambda t: 1 - 1e-3 - t[0]},
+                {"type": "ineq", "fun": lambda t: -t[2]}, {"type": "ineq", "fun": lambda t: t[1]},
+                {"type": "ineq", "fun": lambda t: 1 - t[0] - t[1]}]
+        ref = minimize(lambda t: np.sum((y - x @ t) ** 2), np.array([0.5, 0.1, -0.1, 30.0]), constraints=cons,
+                       method="SLSQP", options={"ftol": 1e-12, "maxiter": 1000})
+        sse = lambda t: float(np.sum((y - x @ t) ** 2))  # noqa: E731
+        assert sse(fit.theta) <= sse(ref.x) + 1e-6 * sse(ref.x)
+        p = physical(fit.theta)
+        assert 0 < p["epsilon"] < 1 and p["gamma_f_per_kw"] <= 0 and -1e-12 <= p["outdoor_coupling"] <= 1 + 1e-12
+        if theta_true[0] + theta_true[1] > 1:
+            assert "outdoor_coupling" in fit.at_bound
+        if theta_true[2] > 0:
+            assert "gamma_f_per_kw" in fit.at_bound
