@@ -220,8 +220,6 @@ def test_fit_output_refuses_overwriting_a_log(tmp_path, run_cli, home):
 def test_run_log_with_measured_temperatures(tmp_path, run_cli):
     """The run log of `alm-sheet run` (current schema) with the measured-temperature columns the
     state feedback adds."""
-    import sqlite3
-
     from alm_sheet.runlog import RunLog, hour_key
     from alm_sheet.thermal import next_temperature_f
 
@@ -231,6 +229,7 @@ def test_run_log_with_measured_temperatures(tmp_path, run_cli):
     n = 24 * 21
     temp = 76.0
     with RunLog.open(path) as log:
+        log.conn.execute("PRAGMA synchronous=OFF")  # a test log: no fsync per hour
         for k in range(n):
             hour = start + dt.timedelta(hours=k)
             t_out = 82 + 10 * math.sin(2 * math.pi * ((k - 4) % 24 - 9) / 24) + rng.normal(0, 1)
@@ -263,7 +262,6 @@ def test_run_log_with_measured_temperatures(tmp_path, run_cli):
         log.append({"hour_utc": hour_key(start), "hour_local": start.isoformat(), "kind": "step"})
     code, _, err = run_cli("fit", old)
     assert code == 2 and "no measured room temperatures" in err
-    del sqlite3
 
 
 def test_constrained_solver_matches_a_general_qp_solver():
