@@ -290,3 +290,36 @@ def test_constrained_solver_matches_a_general_qp_solver():
             assert "outdoor_coupling" in fit.at_bound
         if theta_true[2] > 0:
             assert "gamma_f_per_kw" in fit.at_bound
+
+
+def test_ecobee_local_time_across_the_fall_back_hour(tmp_path):
+    """The repeated 1:00-1:55 of a DST fall-back day is read as the second, later hour."""
+    from alm_sheet.identification.fit import read_log
+    from fit_sim import ECOBEE_HEADER
+
+    width = ECOBEE_HEADER.count(",")
+    clock = [f"{h}:{m:02d}:00" for h in (0, 1) for m in range(0, 60, 5)]
+    clock += [f"{h}:{m:02d}:00" for h in (1, 2) for m in range(0, 60, 5)]
+    rows = [f"11/5/2023,{c},cool,compressorCoolOff,,Home,76,64,75,50,60,5,0,0,0,,74,50,0,75,0" for c in clock]
+    path = tmp_path / "dst.csv"
+    path.write_text("\n".join(["#,Thermostat,name,x" + "," * (width - 3), "," * width, ECOBEE_HEADER] + rows) + "\n")
+    r = read_log(path, tz="America/Chicago", rated_kw=3.0)
+    assert r.n_rows == 48 and np.all(np.diff(r.time_s) == 300)
+    first = dt.datetime.fromtimestamp(r.time_s[0], dt.timezone.utc)
+    assert first == dt.datetime(2023, 11, 5, 5, 0, tzinfo=dt.timezone.utc)  # 0:00 CDT
+    # the second 1:00 is CST: 07:00 UTC, an hour after the first 1:00 (06:00 UTC)
+    assert dt.datetime.fromtimestamp(r.time_s[24], dt.timezone.utc).hour == 7
+
+
+def test_fit_into_an_xlsm_keeps_its_macros(tmp_path, run_cli, home):
+    from oletools.olevba import VBA_Parser
+
+    book = tmp_path / "book.xlsm"
+    code, _, err = run_cli("new", book)
+    assert code == 0, err
+    log = write_tidy(tmp_path / "home.csv", *home[:4])
+    code, _, err = run_cli("fit", log, "--into", book)
+    assert code == 0, err
+    assert VBA_Parser(str(book)).detect_vba_macros()
+    wb = openpyxl.load_workbook(book, keep_vba=True)
+    assert "Model" in wb.sheetnames and wb.defined_names["fit_quality"] is not None

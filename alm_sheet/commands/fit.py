@@ -45,6 +45,9 @@ def cmd_fit(args):
             wb = open_workbook(book)
             if tz is None:
                 tz = _workbook_zone(wb) or None
+                if tz:
+                    print(f"alm-sheet fit: note: logs in local time (ecobee) are read in {tz}, the workbook's "
+                          f"timezone (--tz to change)", file=sys.stderr)
     zone = check_zone(tz)
     report = fit_logs(logs, tz=tz, rated_kw=args.rated_kw, holdout_days=args.holdout_days)
     for note in report.notes:

@@ -159,7 +159,8 @@ def write_model_sheet(wb, report: FitReport, zone=None, inputs_note=""):
         c.data_type = "s"
         row += 1
 
-    headers = ("Time (end of the hour)", "Measured T(k+1) (°F)", "One hour ahead (°F)", "24-h free run (°F)",
+    zone_name = getattr(zone, "key", None) or "UTC"
+    headers = (f"Time of T(k+1) ({zone_name})", "Measured T(k+1) (°F)", "One hour ahead (°F)", "24-h free run (°F)",
                "Persistence (°F)", "Outdoor temp. (°F)", "AC power (kW)")
     for j, text in enumerate(headers, start=1):
         c = ws.cell(row=TABLE_HEADER_ROW, column=j, value=text)
@@ -183,7 +184,7 @@ def write_model_sheet(wb, report: FitReport, zone=None, inputs_note=""):
     if scored.size:
         last = first + scored.size - 1
         cats = Reference(ws, min_col=1, min_row=first, max_row=last)
-        chart = line_chart(ws, f"Room temperature: measured vs predicted ({scope})", "°F",
+        chart = line_chart(ws, f"Measured vs predicted room temperature ({scope})", "°F",
                            [col_index("B"), col_index("C"), col_index("D")], TABLE_HEADER_ROW, last, cats,
                            x_title="Hour", x_format="mm-dd hh:mm", size=(8.5, 18))
         ws.add_chart(chart, "I3")
