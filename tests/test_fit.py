@@ -195,6 +195,11 @@ def test_fit_into_then_optimize_uses_the_fitted_model(tmp_path, run_cli, home):
     assert settings.gamma_f_per_kw == pytest.approx(_value(wb, "fit_gamma_f_per_kw"))
     assert _value(wb, "outdoor_coupling") == pytest.approx(_value(wb, "fit_outdoor_coupling"))
     assert _value(wb, "heat_gain_f") == pytest.approx(_value(wb, "fit_heat_gain_f"))
+    # β and g are the Inputs rows right under the other settings (label, value, unit, help, name)
+    for name, label in (("outdoor_coupling", "Outdoor coupling β"), ("heat_gain_f", "Heat gain g")):
+        ws, cell = _named(wb, name)
+        assert ws.title == "Inputs" and ws[f"A{ws[cell].row}"].value == label
+        assert ws[f"E{ws[cell].row}"].value == name
     # the baseline in Results is the thermostat of the model the workbook now holds
     power, _ = thermostat_schedule(settings.t_initial_f, hourly.t_out_f, settings.t_set_f, settings.epsilon,
                                    settings.gamma_f_per_kw, settings.p_min_kw, settings.p_max_kw,

@@ -27,14 +27,28 @@ from .fit import FitReport, hour_starts_local
 MODEL_SHEET = "Model"
 TABLE_HEADER_ROW = 24
 # (defined name, label, unit, help): the rows added to an Inputs sheet that lacks them.
+# (defined name, label, unit, help) as the template lays them out (``contract.SCALARS``, where
+# they are the last rows); used for a workbook made before β and g existed.
 NEW_INPUTS = (
-    ("outdoor_coupling", "Outdoor coupling β", "–",
-     "Weight of outdoor air in the room model (0..1): with the AC off the room relaxes toward β·Tout + g. "
-     "1 with g = 0 is the paper's model. 'alm-sheet fit' estimates it from a log."),
+    ("outdoor_coupling", "Outdoor coupling β", "0..1",
+     "Weight of outdoor air in the model T(k+1) = ε·T(k) + (1−ε)·(β·Tout(k) + γ·P(k) + g). "
+     "1: the paper's model; a well-insulated home can be far lower (0.05–0.5)."),
     ("heat_gain_f", "Heat gain g", "°F",
-     "Heat gain of the room (sun, people, appliances) as a temperature: the room relaxes toward β·Tout + g. "
-     "Can be tens of °F when β is small. 0: the paper."),
+     "Balance offset of the model: with the AC off the room relaxes toward β·Tout + g. 0: the paper's "
+     "model; with a small β it is tens of °F (sun, people, appliances; e.g. 68 °F with β = 0.06). "
+     "Per-hour values in the Hourly sheet override it."),
 )
+
+
+def _input_specs():
+    """The rows for β and g: from the contract when it defines them, else :data:`NEW_INPUTS`."""
+    specs = []
+    for spec in NEW_INPUTS:
+        scalar = C.SCALAR_BY_NAME.get(spec[0])
+        specs.append((scalar.name, scalar.label, scalar.unit, scalar.help) if scalar is not None else spec)
+    return tuple(specs)
+
+
 MODEL_NAMES = ("fit_epsilon", "fit_gamma_f_per_kw", "fit_outdoor_coupling", "fit_heat_gain_f", "fit_rmse_1h_f",
                "fit_rmse_24h_f", "fit_rmse_24h_persistence_f", "fit_hours", "fit_quality")
 
@@ -54,7 +68,7 @@ def write_inputs(wb, report: FitReport, label):
     m = report.model
     values = {"epsilon": m.epsilon, "gamma_f_per_kw": m.gamma_f_per_kw, "outdoor_coupling": m.outdoor_coupling,
               "heat_gain_f": m.heat_gain_f}
-    missing = [spec for spec in NEW_INPUTS if spec[0] not in wb.defined_names]
+    missing = [spec for spec in _input_specs() if spec[0] not in wb.defined_names]
     if missing:
         _add_input_rows(wb, missing, label)
     for name, value in values.items():
@@ -78,8 +92,12 @@ def _add_input_rows(wb, specs, label):
     if C.INPUTS_SHEET not in wb.sheetnames:
         raise InputError(f"sheet '{C.INPUTS_SHEET}' is missing", where=label)
     ws = wb[C.INPUTS_SHEET]
-    sheet, letter, last = _cell_of(wb, C.SCALARS[-1].name, label)
-    row = last + 1
+    rows = [_cell_of(wb, s.name, label)[2] for s in C.SCALARS if s.name in wb.defined_names
+            and _cell_of(wb, s.name, label)[0] == C.INPUTS_SHEET]
+    if not rows:
+        raise InputError(f"no setting of the '{C.INPUTS_SHEET}' sheet has its defined name (is this an alm-sheet "
+                         f"workbook?)", where=label)
+    row = max(rows) + 1  # right under the last setting, as the template puts them
 
     def empty(r):
         return all(ws[f"{c}{r}"].value in (None, "") for c in "ABCDE")
