@@ -80,6 +80,12 @@ def test_ecobee_layout_gives_the_same_model_as_the_csv(tmp_path, run_cli, home):
     for param, name in MODEL_ROWS.items():
         lo, hi = _interval(wb, name)
         assert lo <= TRUE[param] <= hi, (param, lo, hi)
+    # --into: the workbook's timezone (the template's America/Chicago) reads the local times
+    book = tmp_path / "book.xlsx"
+    run_cli("new", book)
+    code, out_b, err = run_cli("fit", eco, "--rated-kw", RATED_KW, "--into", book)
+    assert code == 0 and "read in America/Chicago, the workbook's timezone" in err
+    assert out_b.splitlines()[:-1] == out_e.splitlines()[:-1]
     # without the zone, an ecobee export is refused at its header line
     code, _, err = run_cli("fit", eco, "--rated-kw", RATED_KW)
     assert code == 2 and "report.csv: line 6" in err and "--tz" in err

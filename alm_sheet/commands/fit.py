@@ -45,8 +45,8 @@ def cmd_fit(args):
             wb = open_workbook(book)
             if tz is None:
                 tz = _workbook_zone(wb) or None
-                if tz:
-                    print(f"alm-sheet fit: note: logs in local time (ecobee) are read in {tz}, the workbook's "
+                if tz and any(_is_ecobee(p) for p in logs):
+                    print(f"alm-sheet fit: note: the ecobee export's local times are read in {tz}, the workbook's "
                           f"timezone (--tz to change)", file=sys.stderr)
     zone = check_zone(tz)
     report = fit_logs(logs, tz=tz, rated_kw=args.rated_kw, holdout_days=args.holdout_days)
@@ -76,6 +76,16 @@ def cmd_fit(args):
     save_workbook(wb, target)
     print(f"wrote {target}")
     return 0
+
+
+def _is_ecobee(path):
+    from ..identification import ecobee
+
+    try:
+        with open(path, encoding="utf-8-sig", errors="replace") as fh:
+            return ecobee.looks_like(fh.readline().rstrip("\r\n"))
+    except OSError:
+        return False
 
 
 def _workbook_zone(wb):
