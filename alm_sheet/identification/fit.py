@@ -185,14 +185,15 @@ def format_report(report: FitReport) -> str:
     h = report.hourly
     first = dt.datetime.fromtimestamp(float(h.hour_s[0]), dt.timezone.utc)
     last = dt.datetime.fromtimestamp(float(h.hour_s[-1]), dt.timezone.utc)
+    segments = len(h.segment_starts()) + 1
     lines = [f"fit: {m.n_hours} hourly transitions fitted ({first:%Y-%m-%d %H:%M} to {last:%Y-%m-%d %H:%M} UTC, "
-             f"{len(h.segment_starts()) + 1} segments), residual σ {m.sigma_f:.3f} °F",
+             f"{segments} segment{'s' if segments > 1 else ''}), residual σ {m.sigma_f:.3f} °F",
              "  parameter                value      95 % interval (delta method)"]
     for name, label, unit, fmt in _LABELS:
         lo, hi = m.intervals[name]
         bound = "  (at its bound)" if name in m.at_bound else ""
-        lines.append(f"  {label:<22} {fmt.format(m.params[name]):>10}  {fmt.format(lo)} .. {fmt.format(hi)} "
-                     f"{unit}{bound}")
+        lines.append(f"  {label:<22} {fmt.format(m.params[name]):>10}  {fmt.format(lo)} .. {fmt.format(hi)}"
+                     f"{' ' + unit if unit else ''}{bound}")
     where = "in-sample" if report.in_sample else f"held-out last {report.holdout_hours} h"
     lines.append(f"  prediction error ({where}):      model    persistence")
     lines.append(f"    one hour ahead, RMSE         {report.rmse_1h_f:6.3f} °F   {report.rmse_1h_persistence_f:6.3f} °F")
