@@ -132,6 +132,7 @@ GOOD_ROWS = "".join(f"2023-07-01T{h:02d}:00:00-05:00,75.0,90,1.0\n" for h in ran
         f"2023-07-0{1 + d}T00:00:00-05:00,75,90,1\n" for d in range(3)), "line 3", "1 to 60 min"),
     ("timestamp,t_in_f,t_out_f,ac_power_kw\n" + GOOD_ROWS, "bad.csv", "too short"),
     ("Time,Inside\n1,2\n", "line 1", "not a log fit can read"),
+    ("timestamp,t_in_f,t_out_f,ac_power_kw\n" + GOOD_ROWS.replace("75.0,90", "23.9,32"), "line 2", "look like °C"),
 ])
 def test_bad_logs_are_exit_2_with_file_and_line(tmp_path, run_cli, text, where, words):
     log = _csv(tmp_path, text)
@@ -334,3 +335,29 @@ def test_fit_into_an_xlsm_keeps_its_macros(tmp_path, run_cli, home):
     assert VBA_Parser(str(book)).detect_vba_macros()
     wb = openpyxl.load_workbook(book, keep_vba=True)
     assert "Model" in wb.sheetnames and wb.defined_names["fit_quality"] is not None
+
+
+@pytest.mark.libreoffice
+def test_libreoffice_reads_the_fitted_workbook_and_draws_the_model_chart(tmp_path, run_cli, home):
+    import subprocess
+
+    from lo_helpers import convert
+
+    from alm_sheet.workbook import read_workbook
+
+    book = tmp_path / "book.xlsx"
+    run_cli("new", book)
+    code, _, err = run_cli("fit", write_tidy(tmp_path / "home.csv", *home[:4]), "--into", book)
+    assert code == 0, err
+    resaved = convert(book, "xlsx", tmp_path / "lo")
+    a, b = openpyxl.load_workbook(book), openpyxl.load_workbook(resaved)
+    for name in ("fit_epsilon", "fit_gamma_f_per_kw", "fit_outdoor_coupling", "fit_heat_gain_f", "fit_rmse_1h_f",
+                 "fit_rmse_24h_f", "fit_rmse_24h_persistence_f", "fit_hours", "fit_quality", "outdoor_coupling",
+                 "heat_gain_f"):
+        assert _value(b, name) == pytest.approx(_value(a, name)) if not isinstance(_value(a, name), str) \
+            else _value(b, name) == _value(a, name)
+    assert read_workbook(resaved)[0].epsilon == pytest.approx(_value(a, "fit_epsilon"))
+    pdf = convert(book, "pdf", tmp_path / "pdf")
+    text = " ".join(subprocess.run(["pdftotext", str(pdf), "-"], capture_output=True, text=True,
+                                   check=True).stdout.split())
+    assert "Measured vs predicted room temperature" in text and "Room model fitted from a log" in text

@@ -156,7 +156,9 @@ def fit_hourly_log(hourly: HourlyLog, holdout_days=None, sources=(), notes=()) -
     warnings = identification_warnings(model, temp, power, train)
     notes = list(notes)
     if in_sample:
-        notes.append("no hours held out: the errors below are in-sample (on the hours fitted)")
+        notes.append("no hours held out: the errors below are in-sample (on the hours fitted)" if holdout_h == 0 else
+                     f"the held-out last {holdout_days:g} days have no usable hour: the errors below are in-sample "
+                     f"(on the hours fitted)")
     return FitReport(
         model=model, hourly=hourly, split=split, holdout_hours=int(np.count_nonzero(scored)),
         rmse_1h_f=rmse(one_step, measured_next), rmse_1h_persistence_f=rmse(np.where(scored, temp, np.nan),

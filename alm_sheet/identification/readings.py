@@ -89,10 +89,20 @@ def finish(readings: Readings, runtime_s=None, rated_kw=None) -> Readings:
         # A row may report up to its own length (a few seconds of clock slack allowed).
         _screen(r, runtime_s, (0.0, None), "cooling runtime", "s", upper=r.dur_s + 5.0)
         r.power_kw = rated_kw * np.minimum(runtime_s, r.dur_s) / r.dur_s
+    _check_fahrenheit(r, r.temp_f, "room")
     _screen(r, r.temp_f, ROOM_RANGE_F, "room temperature", "°F")
     _screen(r, r.t_out_f, OUTDOOR_RANGE_F, "outdoor temperature", "°F")
     _screen(r, r.power_kw, (0.0, MAX_POWER_KW), "AC power", "kW")
     return r
+
+
+def _check_fahrenheit(r: Readings, values, what):
+    """A log in °C would have every room reading 'implausible': say what is wrong instead."""
+    finite = values[np.isfinite(values)]
+    if finite.size and 5.0 <= float(np.median(finite)) <= 35.0:
+        first = int(r.line[np.flatnonzero(np.isfinite(values))[0]])
+        raise InputError(f"the {what} temperatures look like °C (median {float(np.median(finite)):.1f}); fit reads "
+                         f"°F (°F = °C × 9/5 + 32)", where=f"{r.source}: {r.row_word} {first}")
 
 
 def _screen(r: Readings, values, bounds, what, unit, upper=None):
