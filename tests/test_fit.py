@@ -361,3 +361,32 @@ def test_libreoffice_reads_the_fitted_workbook_and_draws_the_model_chart(tmp_pat
     text = " ".join(subprocess.run(["pdftotext", str(pdf), "-"], capture_output=True, text=True,
                                    check=True).stdout.split())
     assert "Measured vs predicted room temperature" in text and "Room model fitted from a log" in text
+
+
+def test_fit_hourly_never_fits_across_a_segment_boundary():
+    """The pure core (also used by online adaptation): two noise-free stretches of the exact
+    hourly model joined with a jump; with the boundary given the fit is exact, without it the
+    jump corrupts it."""
+    from alm_sheet.identification.lsq import fit_hourly
+    from alm_sheet.thermal import simulate_temperature_f
+
+    rng = np.random.default_rng(4)
+    pieces = []
+    for start_f in (76.0, 90.0):
+        n = 60
+        t_out = 85 + 8 * np.sin(np.arange(n) / 3.0)
+        power = rng.uniform(0, 4, n)
+        temps = np.concatenate([[start_f], simulate_temperature_f(start_f, t_out[:-1], power[:-1], **TRUE)])
+        pieces.append((temps, t_out, power))
+    temp, t_out, power = (np.concatenate([p[i] for p in pieces]) for i in range(3))
+    exact = fit_hourly(temp, t_out, power, segment_starts=[60])
+    assert exact.n_hours == 118
+    for name, value in TRUE.items():
+        assert exact.params[name] == pytest.approx(value, abs=1e-7)
+    assert exact.cov_theta.shape == (4, 4)
+    mixed = fit_hourly(temp, t_out, power)
+    assert mixed.n_hours == 119 and abs(mixed.gamma_f_per_kw - TRUE["gamma_f_per_kw"]) > 0.05
+    # a NaN hour is a boundary too
+    temp_gap = temp.copy()
+    temp_gap[60] = np.nan
+    assert fit_hourly(temp_gap, t_out, power).n_hours == 117
