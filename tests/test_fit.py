@@ -2,7 +2,6 @@
 
 import datetime as dt
 import math
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -390,3 +389,19 @@ def test_fit_hourly_never_fits_across_a_segment_boundary():
     temp_gap = temp.copy()
     temp_gap[60] = np.nan
     assert fit_hourly(temp_gap, t_out, power).n_hours == 117
+
+
+def test_several_logs_that_follow_each_other_fit_as_one_and_overlaps_are_refused(tmp_path, run_cli, home):
+    times, measured, t_out, power, _ = home
+    whole = write_tidy(tmp_path / "whole.csv", times, measured, t_out, power)
+    half = len(times) // 2
+    first = write_tidy(tmp_path / "jul-a.csv", times[:half], measured[:half], t_out[:half], power[:half])
+    second = write_tidy(tmp_path / "jul-b.csv", times[half:], measured[half:], t_out[half:], power[half:])
+    _, out_whole, _ = run_cli("fit", whole)
+    code, out_parts, err = run_cli("fit", second, first)  # any order
+    assert code == 0, err
+    assert out_parts.splitlines()[1:] == out_whole.splitlines()[1:]
+    late = write_tidy(tmp_path / "late.csv", times[half - 10:], measured[half - 10:], t_out[half - 10:],
+                      power[half - 10:])
+    code, _, err = run_cli("fit", first, late)
+    assert code == 2 and "late.csv: line 2: overlaps" in err and "jul-a.csv" in err

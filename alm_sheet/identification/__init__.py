@@ -14,4 +14,6 @@ Pure numpy core, readers apart, one module per log source:
 * :mod:`.fit` — the pipeline; :mod:`.sheet` — the openpyxl edge (Inputs and the Model sheet).
 """
 
-from .lsq import ModelFit, fit_hourly, physical, regression, solve_normal_equations  # noqa: F401
+from .lsq import ModelFit, fit_hourly, physical, regression, solve_normal_equations
+
+__all__ = ["ModelFit", "fit_hourly", "physical", "regression", "solve_normal_equations"]

@@ -198,7 +198,8 @@ def format_report(report: FitReport) -> str:
                      f"{' ' + unit if unit else ''}{bound}")
     where = "in-sample" if report.in_sample else f"held-out last {report.holdout_hours} h"
     lines.append(f"  prediction error ({where}):      model    persistence")
-    lines.append(f"    one hour ahead, RMSE         {report.rmse_1h_f:6.3f} °F   {report.rmse_1h_persistence_f:6.3f} °F")
+    lines.append(f"    one hour ahead, RMSE         {report.rmse_1h_f:6.3f} °F   "
+                 f"{report.rmse_1h_persistence_f:6.3f} °F")
     lines.append(f"    24-h free run, RMSE          {report.rmse_24h_f:6.3f} °F   "
                  f"{report.rmse_24h_persistence_f:6.3f} °F")
     lines.append(f"  quality: {report.quality}")

@@ -74,8 +74,8 @@ def finish(readings: Readings, runtime_s=None, rated_kw=None) -> Readings:
     if bad.size:
         i = int(bad[0]) + 1
         what = "repeats the time of" if diffs[bad[0]] == 0 else "is earlier than"
-        raise InputError(f"the row's time {what} the row before ({r.row_word} {int(r.line[i - 1])}); rows must be in time "
-                         f"order, each time once", where=f"{r.source}: {r.row_word} {int(r.line[i])}")
+        raise InputError(f"the row's time {what} the row before ({r.row_word} {int(r.line[i - 1])}); rows must be "
+                         f"in time order, each time once", where=f"{r.source}: {r.row_word} {int(r.line[i])}")
     if r.n_rows >= 2:
         step = float(np.median(diffs))
         if not STEP_RANGE_S[0] - 1e-6 <= step <= STEP_RANGE_S[1] + 1e-6:
@@ -124,8 +124,9 @@ def combine(parts) -> Readings:
     parts = sorted(parts, key=lambda p: p.time_s[0])
     for prev, nxt in zip(parts, parts[1:]):
         if nxt.time_s[0] <= prev.time_s[-1]:
-            raise InputError(f"overlaps {prev.source} in time (its rows run to {prev.row_word} {int(prev.line[-1])}); give logs "
-                             f"that follow each other", where=f"{nxt.source}: {nxt.row_word} {int(nxt.line[0])}")
+            raise InputError(f"overlaps {prev.source} in time (its rows run to {prev.row_word} "
+                             f"{int(prev.line[-1])}); give logs that follow each other",
+                             where=f"{nxt.source}: {nxt.row_word} {int(nxt.line[0])}")
     if len(parts) == 1:
         return parts[0]
     cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
