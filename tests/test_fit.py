@@ -272,7 +272,7 @@ def test_run_log_with_measured_temperatures(tmp_path, run_cli):
     with RunLog.open(old) as log:
         log.append({"hour_utc": hour_key(start), "hour_local": start.isoformat(), "kind": "step"})
     code, _, err = run_cli("fit", old)
-    assert code == 2 and "no measured room temperatures" in err
+    assert code == 2 and "measured room temperature" in err  # no such column, or (a newer runlog) all empty
 
 
 def test_constrained_solver_matches_a_general_qp_solver():

@@ -12,6 +12,8 @@ Pure numpy core, readers apart, one module per log source:
 * readers: :mod:`.tidy` (logger CSV), :mod:`.ecobee` (portal export), :mod:`.runlog` (the run
   log of ``alm-sheet run`` with measured room temperatures); shared checks in :mod:`.readings`;
 * :mod:`.fit` — the pipeline; :mod:`.sheet` — the openpyxl edge (Inputs and the Model sheet).
+
+Online adaptation (``--adapt``) lives in :mod:`.online`, on the same regression parametrization.
 """
 
 from .lsq import ModelFit, fit_hourly, physical, regression, solve_normal_equations
