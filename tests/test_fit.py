@@ -251,10 +251,12 @@ def test_run_log_with_measured_temperatures(tmp_path, run_cli):
                         "t_out_f": t_out, "temp_start_f": temp, "power_est_kw": power, "power_basis": basis,
                         "level_sent": level})
             with log.transaction() as c:
-                if k == 0:
+                if k == 0:  # the state-feedback columns, unless this runlog version already has them
+                    have = {r[1] for r in c.execute("PRAGMA table_info(steps)")}
                     for col, kind in (("room_temp_measured_f", "REAL"), ("room_temp_predicted_f", "REAL"),
                                       ("room_temp_source", "TEXT")):
-                        c.execute(f"ALTER TABLE steps ADD COLUMN {col} {kind}")
+                        if col not in have:
+                            c.execute(f"ALTER TABLE steps ADD COLUMN {col} {kind}")
                 measured = None if k % 40 == 39 else round(temp + rng.normal(0, 0.02), 2)
                 c.execute("UPDATE steps SET room_temp_measured_f = ?, room_temp_source = ? WHERE hour_utc = ?",
                           (measured, "board sensor" if measured is not None else "predicted", hour_key(hour)))
