@@ -407,3 +407,33 @@ def test_several_logs_that_follow_each_other_fit_as_one_and_overlaps_are_refused
                       power[half - 10:])
     code, _, err = run_cli("fit", first, late)
     assert code == 2 and "late.csv: line 2: overlaps" in err and "jul-a.csv" in err
+
+
+def test_rows_become_hours_as_documented():
+    """T(k) is the reading at the hour start (interpolated between neighbours when rows are not
+    aligned), Tout and P are hour means needing 50 of 60 minutes, effect-weighted with ε."""
+    from alm_sheet.identification.hourly import row_durations_s, to_hourly
+
+    t0 = 1_688_187_600.0  # 2023-07-01 05:00 UTC, an hour start
+    t = t0 + 300.0 * np.arange(36)  # three hours of five-minute rows
+    temp = 70.0 + 0.01 * np.arange(36)
+    temp[12] = 99.0  # the reading at the start of hour 1 is T(1) itself, not averaged with others
+    power = np.zeros(36)
+    power[0] = 3.0  # hour 0: on in its first five minutes
+    power[23] = 3.0  # hour 1: on in its last five minutes
+    t_out = np.full(36, 90.0)
+    t_out[30:33] = np.nan  # hour 2: 45 of 60 minutes covered -> missing
+    h = to_hourly(t, temp, t_out, power, row_durations_s(t, 300))
+    assert list(h.hour_s[:3]) == [t0, t0 + 3600, t0 + 7200]
+    assert h.temp_f[0] == 70.0 and h.temp_f[1] == 99.0 and h.temp_f[2] == pytest.approx(70.24)
+    assert h.power_kw[0] == pytest.approx(0.25) and h.power_kw[1] == pytest.approx(0.25)  # plain means
+    assert h.t_out_f[1] == 90.0 and math.isnan(h.t_out_f[2])
+    w = to_hourly(t, temp, t_out, power, row_durations_s(t, 300), epsilon=0.8)
+    # the same 15 kWh·min counts more at the end of the hour than at its start ...
+    assert w.power_kw[1] > 0.25 > w.power_kw[0]
+    assert w.power_kw[1] / w.power_kw[0] == pytest.approx(0.8 ** -(55 / 60), rel=1e-9)
+    assert w.t_out_f[1] == pytest.approx(90.0)  # ... and a constant stays itself
+    # 20-minute rows at :10, :30, :50: T at the hour start is interpolated between :50 and :10
+    t20 = t0 + 600 + 1200.0 * np.arange(6)
+    h20 = to_hourly(t20, 70.0 + np.arange(6.0), np.full(6, 90.0), np.ones(6), row_durations_s(t20, 1200))
+    assert h20.temp_f[1] == pytest.approx(72.5)

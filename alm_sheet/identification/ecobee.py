@@ -15,7 +15,8 @@ outdoor values filled) and trailing rows of bare commas are normal.
 Used: ``Current Temp (F)`` (what the thermostat controls on: its sensors' average) as the room
 temperature, ``Outdoor Temp (F)``, and ``Cool Stage 1 (sec)`` (seconds of compressor cooling in the
 row) times the rated power as the AC power. Rows in which ``Heat Stage 1 (sec)`` is above 0 get no
-power (the model is for cooling), so those hours are left out.
+power (the model is for cooling), so those hours are left out. A two-stage unit's
+``Cool Stage 2 (sec)`` is not added (noted when it ran).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ ROOM = "Current Temp (F)"
 OUTDOOR = "Outdoor Temp (F)"
 COOL = "Cool Stage 1 (sec)"
 HEAT = "Heat Stage 1 (sec)"
+COOL2 = "Cool Stage 2 (sec)"  # two-stage units only
 REQUIRED = (ROOM, OUTDOOR, COOL)
 _EPOCH_ORDINAL = dt.date(1970, 1, 1).toordinal()
 
@@ -120,6 +122,8 @@ def read_ecobee(text: str, source: str, tz=None, rated_kw=None) -> Readings:
     zone = ZoneInfo(tz)
     i_room, i_out, i_cool = (header.index(c) for c in REQUIRED)
     i_heat = header.index(HEAT) if HEAT in header else None
+    i_cool2 = header.index(COOL2) if COOL2 in header else None
+    stage2_rows = 0
     width = max(i_room, i_out, i_cool, i_heat or 0) + 1
     days_cache, secs_cache = {}, {}
     naive, room, outdoor, cool, heat, lines = [], [], [], [], [], []
@@ -142,6 +146,8 @@ def read_ecobee(text: str, source: str, tz=None, rated_kw=None) -> Readings:
         outdoor.append(number(row[i_out], where, OUTDOOR))
         cool.append(number(row[i_cool], where, COOL))
         heat.append(number(row[i_heat], where, HEAT) if i_heat is not None else math.nan)
+        if i_cool2 is not None and len(row) > i_cool2 and (number(row[i_cool2], where, COOL2) or 0) > 0:
+            stage2_rows += 1
         lines.append(line)
     if not naive:
         raise InputError("has a header but no data rows", where=f"{source}: line {header_line}")
@@ -153,6 +159,9 @@ def read_ecobee(text: str, source: str, tz=None, rated_kw=None) -> Readings:
         runtime[heating] = np.nan
         notes.append(f"{source}: {heating.size} rows with heating (Heat Stage 1 > 0, first at line "
                      f"{lines[heating[0]]}) left out: the model is for cooling")
+    if stage2_rows:
+        notes.append(f"{source}: the unit also ran its second cooling stage ({COOL2}) in {stage2_rows} rows; fit "
+                     f"counts stage-1 seconds at --rated-kw only, so γ lumps both stages together")
     readings = Readings(source=source, time_s=local_to_utc_s(np.array(naive), zone).astype(float),
                         temp_f=np.array(room, dtype=float), t_out_f=np.array(outdoor, dtype=float),
                         power_kw=np.full(len(naive), math.nan), line=np.array(lines, dtype=np.int64), notes=notes)
