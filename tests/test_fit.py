@@ -437,3 +437,20 @@ def test_rows_become_hours_as_documented():
     t20 = t0 + 600 + 1200.0 * np.arange(6)
     h20 = to_hourly(t20, 70.0 + np.arange(6.0), np.full(6, 90.0), np.ones(6), row_durations_s(t20, 1200))
     assert h20.temp_f[1] == pytest.approx(72.5)
+
+
+def test_a_model_worse_than_persistence_on_the_held_out_week_is_poor(tmp_path, run_cli, home):
+    """The house changed in the last week (windows open: a different room): the fit itself is
+    clean, but 24 h ahead it predicts the tail worse than 'the temperature stays'."""
+    changed = simulate(days=28, seed=3, params=dict(epsilon=0.6, outdoor_coupling=0.9, gamma_f_per_kw=-1.0,
+                                                    heat_gain_f=5.0))
+    cut = 21 * 288
+    columns = [list(home[0][:cut]) + list(changed[0][cut:])]
+    columns += [np.concatenate([a[:cut], b[cut:]]) for a, b in zip(home[1:4], changed[1:4])]
+    log = write_tidy(tmp_path / "changed.csv", *columns)
+    code, out, err = run_cli("fit", log, "-o", tmp_path / "changed.xlsx")
+    assert code == 0, err
+    assert "warning" not in err and "quality: poor" in out
+    wb = openpyxl.load_workbook(tmp_path / "changed.xlsx")
+    assert _value(wb, "fit_quality") == "poor"
+    assert _value(wb, "fit_rmse_24h_f") > _value(wb, "fit_rmse_24h_persistence_f")
