@@ -454,3 +454,27 @@ def test_a_model_worse_than_persistence_on_the_held_out_week_is_poor(tmp_path, r
     wb = openpyxl.load_workbook(tmp_path / "changed.xlsx")
     assert _value(wb, "fit_quality") == "poor"
     assert _value(wb, "fit_rmse_24h_f") > _value(wb, "fit_rmse_24h_persistence_f")
+
+
+def test_a_noisy_room_sensor_is_estimated_and_compensated(tmp_path):
+    """0.15 °F of sensor noise on T(k): plain least squares attenuates ε and γ well outside their
+    intervals; the bias-compensated fit estimates the noise and keeps the true values inside."""
+    from alm_sheet.identification.fit import fit_logs
+    from alm_sheet.identification.lsq import fit_hourly
+
+    times, measured, t_out, power, _ = simulate(seed=3, sensor_noise_f=0.15)
+    report = fit_logs([write_tidy(tmp_path / "noisy.csv", times, measured, t_out, power)])
+    m = report.model
+    # 0.15 °F plus the 0.1 °F rounding (0.029 °F)
+    assert m.sensor_noise_f == pytest.approx(math.hypot(0.15, 0.1 / math.sqrt(12)), rel=0.2)
+    for name, value in TRUE.items():
+        lo, hi = m.intervals[name]
+        assert lo <= value <= hi, (name, lo, hi)
+    h = report.hourly
+    temp = h.temp_f.copy()
+    temp[report.split:] = np.nan  # the training hours, as the pipeline fits them
+    plain = fit_hourly(temp, h.t_out_f, h.power_kw, compensate=False)
+    assert plain.sensor_noise_f == 0.0
+    lo, hi = plain.intervals["gamma_f_per_kw"]
+    assert hi < TRUE["gamma_f_per_kw"] or lo > TRUE["gamma_f_per_kw"]
+    assert plain.gamma_f_per_kw > m.gamma_f_per_kw  # attenuated toward zero

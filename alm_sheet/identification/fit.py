@@ -144,7 +144,7 @@ def fit_hourly_log(hourly: HourlyLog, holdout_days=None, sources=(), notes=()) -
     in_sample = holdout_h == 0 or not test.any()
     temp, t_out, power = hourly.temp_f, hourly.t_out_f, hourly.power_kw
     k = np.flatnonzero(train)
-    model = fit_from_design(np.column_stack([temp[k], t_out[k], power[k], np.ones(len(k))]), temp[k + 1])
+    model = fit_from_design(np.column_stack([temp[k], t_out[k], power[k], np.ones(len(k))]), temp[k + 1], index=k)
     scored = train if in_sample else test
     step = np.where(scored, one_step_f(model, temp, t_out, power), np.nan)
     one_step = np.full(hourly.n_hours, np.nan)
@@ -190,6 +190,7 @@ def format_report(report: FitReport) -> str:
     segments = len(h.segment_starts()) + 1
     lines = [f"fit: {m.n_hours} hourly transitions fitted ({first:%Y-%m-%d %H:%M} to {last:%Y-%m-%d %H:%M} UTC, "
              f"{segments} segment{'s' if segments > 1 else ''}), residual σ {m.sigma_f:.3f} °F",
+             f"  room sensor noise {m.sensor_noise_f:.3f} °F (estimated from the residuals, compensated for)",
              "  parameter                value      95 % interval (delta method)"]
     for name, label, unit, fmt in _LABELS:
         lo, hi = m.intervals[name]

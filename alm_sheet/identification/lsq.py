@@ -18,8 +18,12 @@ every set of active bounds (at most 2^5 equality-constrained solves of a 4×4 sy
 the one that satisfies the Karush–Kuhn–Tucker conditions. g is not bounded: it is a balance
 temperature that can be tens of °F.
 
+The measured T(k) is a regressor, so its sensor noise would attenuate a (and, since a thermostat
+ties P to T, γ): the normal equations are bias-compensated with the noise variance estimated from
+the residuals' own lag-1 autocovariance (see :func:`fit_from_design`).
+
 The 95 % intervals are the delta method: the covariance of (a, b, c, d) is σ²·(XᵀX)⁻¹ with
-σ² = SSE/(n − 4) (n hourly transitions), propagated through the Jacobian of
+σ² = SSE/(n − 4) (n hourly transitions; with the compensation its sandwich form), propagated through the Jacobian of
 (a, b, c, d) → (ε, β, γ, g) at the estimate, ±1.96 standard errors, and clipped to the bounds. A
 parameter held at a bound is flagged in ``at_bound``; its interval then is the unconstrained
 one clipped, which says how far the data would push it past the bound.
@@ -40,6 +44,7 @@ import numpy as np
 A_MIN = 1e-3  # ε strictly inside (0, 1)
 A_MAX = 1.0 - 1e-3
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
+MAX_SENSOR_NOISE_F = 0.5  # a larger noise estimate is something else (unmodelled dynamics), not the sensor
 PARAMS = ("epsilon", "outdoor_coupling", "gamma_f_per_kw", "heat_gain_f")
 
 # Bounds as rows of G·θ ≤ h over θ = (a, b, c, d); names say which physical bound each is.
@@ -73,6 +78,7 @@ class ModelFit:
     sigma_f: float  # residual standard deviation, °F
     active: tuple = ()  # names of the bounds the estimate sits on
     at_bound: frozenset = field(default_factory=frozenset)  # parameters held at a bound
+    sensor_noise_f: float = 0.0  # estimated noise of the measured T(k), °F (0: none found or not compensated)
 
     @property
     def epsilon(self):
@@ -198,21 +204,67 @@ _PHYS_BOUNDS = {"epsilon": (A_MIN, A_MAX), "outdoor_coupling": (0.0, 1.0), "gamm
                 "heat_gain_f": (-math.inf, math.inf)}
 
 
-def fit_from_design(x, y) -> ModelFit:
-    """The constrained fit of rows ``x`` = [T, Tout, P, 1] to ``y`` = T(k+1) (see the module doc)."""
+def _lag1_autocovariance(resid, index):
+    """Mean of e(k)·e(k+1) over the pairs of rows that are consecutive hours (NaN without any)."""
+    if index is None or len(resid) < 3:
+        return math.nan
+    index = np.asarray(index)
+    pairs = np.flatnonzero(np.diff(index) == 1)
+    return float(np.mean(resid[pairs] * resid[pairs + 1])) if pairs.size >= 2 else math.nan
+
+
+def _positive_definite(gram):
+    scale = np.sqrt(np.maximum(np.diag(gram), 1e-300))
+    try:
+        np.linalg.cholesky(gram / np.outer(scale, scale))
+        return True
+    except np.linalg.LinAlgError:
+        return False
+
+
+def fit_from_design(x, y, index=None, compensate=True) -> ModelFit:
+    """The constrained fit of rows ``x`` = [T(k), Tout(k), P(k), 1] to ``y`` = T(k+1).
+
+    ``index``: the hour k of each row (consecutive rows are consecutive hours when it steps by 1).
+    With ``compensate`` (and ``index``), the least squares are *bias-compensated* for the noise of
+    the measured T(k): a reading error u(k) sits in the regressor of row k and in the target of
+    row k−1, so the residuals e(k) = w(k) + u(k+1) − a·u(k) have the lag-1 autocovariance −a·σu²
+    (w the model's own, independent error). That gives σu² = −cov(e(k), e(k+1))/a, and the normal
+    equations become (XᵀX − n·σu²·e₁e₁ᵀ)·θ = Xᵀy, which removes the attenuation of a (and, through
+    the thermostat's correlation of T and P, of γ) that the noise causes. Iterated three times;
+    σu² is clipped to 0..``MAX_SENSOR_NOISE_F``² and reduced while the corrected matrix is not
+    positive definite. Covariance: σ²·G⁻¹(XᵀX)G⁻¹ with G the corrected matrix (plain σ²(XᵀX)⁻¹
+    without correction).
+    """
     n = len(y)
     if n < 5:
         raise ValueError(f"{n} hourly transitions: at least 5 are needed")
     gram = x.T @ x
-    theta, active = solve_normal_equations(gram, x.T @ y)
+    moment = x.T @ y
+    theta, active = solve_normal_equations(gram, moment)
+    noise_var = 0.0
+    corrected = gram
+    if compensate and index is not None:
+        for _ in range(3):
+            lag1 = _lag1_autocovariance(y - x @ theta, index)
+            if not math.isfinite(lag1):
+                break
+            noise_var = min(max(-lag1 / max(theta[0], A_MIN), 0.0), MAX_SENSOR_NOISE_F ** 2)
+            while True:
+                corrected = gram.copy()
+                corrected[0, 0] -= n * noise_var
+                if noise_var == 0.0 or _positive_definite(corrected):
+                    break
+                noise_var = noise_var / 2 if noise_var > 1e-8 else 0.0
+            theta, active = solve_normal_equations(corrected, moment)
     resid = y - x @ theta
     sse = float(resid @ resid)
     sigma2 = sse / max(n - 4, 1)
     try:
-        inv = np.linalg.inv(gram)
+        inv = np.linalg.inv(corrected)
     except np.linalg.LinAlgError:
-        inv = np.linalg.pinv(gram)
-    cov_theta = sigma2 * inv
+        inv = np.linalg.pinv(corrected)
+    cov_theta = sigma2 * (inv @ gram @ inv if noise_var > 0 else inv)
     jac = _jacobian(theta)
     cov_params = jac @ cov_theta @ jac.T
     params = physical(theta)
@@ -223,10 +275,11 @@ def fit_from_design(x, y) -> ModelFit:
         intervals[name] = (max(params[name] - half, lo), min(params[name] + half, hi))
     return ModelFit(theta=theta, cov_theta=cov_theta, params=params, cov_params=cov_params, intervals=intervals,
                     n_hours=n, sigma_f=math.sqrt(sigma2), active=active,
-                    at_bound=frozenset(_BOUND_PARAM[BOUND_NAMES.index(a)] for a in active))
+                    at_bound=frozenset(_BOUND_PARAM[BOUND_NAMES.index(a)] for a in active),
+                    sensor_noise_f=math.sqrt(noise_var))
 
 
-def fit_hourly(temp_f, t_out_f, power_kw, segment_starts=None) -> ModelFit:
+def fit_hourly(temp_f, t_out_f, power_kw, segment_starts=None, compensate=True) -> ModelFit:
     """Fit ε, β, γ, g to hourly arrays (one entry per hour; NaN = missing).
 
     Parameters
@@ -235,11 +288,12 @@ def fit_hourly(temp_f, t_out_f, power_kw, segment_starts=None) -> ModelFit:
     t_out_f : array of N, mean outdoor temperature over each hour, °F
     power_kw : array of N, mean AC power over each hour, kW
     segment_starts : hour indices where a new segment starts (never fitted across), optional
+    compensate : correct for the noise of the measured T(k) (see :func:`fit_from_design`)
 
     Returns
     -------
     ModelFit (estimates, covariance, 95 % intervals). Raises ValueError with fewer than 5 usable
     hourly transitions.
     """
-    x, y, _ = design(temp_f, t_out_f, power_kw, segment_starts)
-    return fit_from_design(x, y)
+    x, y, k = design(temp_f, t_out_f, power_kw, segment_starts)
+    return fit_from_design(x, y, index=k, compensate=compensate)

@@ -156,6 +156,8 @@ def write_model_sheet(wb, report: FitReport, zone=None, inputs_note=""):
          report.rmse_24h_persistence_f, "°F"),
         ("fit_hours", "Hourly transitions fitted", m.n_hours, "h"),
         ("fit_residual_sigma_f", "Residual standard deviation", m.sigma_f, "°F"),
+        ("fit_sensor_noise_f", "Room sensor noise (estimated from the residuals, compensated for)", m.sensor_noise_f,
+         "°F"),
         ("fit_quality", "Quality (good / weak / poor)", report.quality, ""),
     )
     for i, (cell_name, text, value, unit) in enumerate(quality, start=9):
