@@ -478,3 +478,38 @@ def test_a_noisy_room_sensor_is_estimated_and_compensated(tmp_path):
     lo, hi = plain.intervals["gamma_f_per_kw"]
     assert hi < TRUE["gamma_f_per_kw"] or lo > TRUE["gamma_f_per_kw"]
     assert plain.gamma_f_per_kw > m.gamma_f_per_kw  # attenuated toward zero
+
+
+def test_mangled_logs_are_fitted_or_refused_never_a_crash(tmp_path, run_cli):
+    """Random damage (deleted, repeated, cut lines; cells replaced by junk) to a tidy CSV and an
+    ecobee export: every run exits 0 or 2 with a one-line message. FIT_FUZZ_N runs more."""
+    import os
+    import random
+
+    times, measured, t_out, power, runtime = simulate(days=3, seed=1)
+    texts = [write_tidy(tmp_path / "t.csv", times, measured, t_out, power).read_text(),
+             write_ecobee(tmp_path / "e.csv", times, measured, t_out, runtime).read_text()]
+    junk = ["", "x", "nan", "inf", "1e400", "250", "-40", ",,,", '"', "2023-13-01T00:00:00-05:00", "7/32/2023",
+            "25:00:00", "#,a", "Date,Time", "\ufeff"]
+    rng = random.Random(11)
+    for i in range(int(os.environ.get("FIT_FUZZ_N", "60"))):
+        lines = texts[i % 2].split("\n")
+        for _ in range(rng.randint(1, 4)):
+            j = rng.randrange(len(lines))
+            op = rng.random()
+            if op < 0.3:
+                del lines[j]
+            elif op < 0.6:
+                cells = lines[j].split(",")
+                cells[rng.randrange(len(cells))] = rng.choice(junk)
+                lines[j] = ",".join(cells)
+            elif op < 0.8:
+                lines.insert(j, lines[rng.randrange(len(lines))])
+            else:
+                lines[j] = lines[j][:rng.randrange(len(lines[j]) + 1)]
+        log = tmp_path / f"mangled{i}.csv"
+        log.write_text("\n".join(lines))
+        code, _, err = run_cli("fit", log, "--rated-kw", RATED_KW, "--tz", "America/Chicago")
+        assert code in (0, 2), (i, code, err)
+        if code == 2:
+            assert err.startswith("alm-sheet: error: ") and f"mangled{i}.csv" in err, err
