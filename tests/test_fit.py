@@ -513,3 +513,19 @@ def test_mangled_logs_are_fitted_or_refused_never_a_crash(tmp_path, run_cli):
         assert code in (0, 2), (i, code, err)
         if code == 2:
             assert err.startswith("alm-sheet: error: ") and f"mangled{i}.csv" in err, err
+
+
+def test_a_log_where_the_ac_never_ran_is_fitted_with_warnings_and_leaves_the_inputs(tmp_path, run_cli):
+    times, measured, t_out, power, _ = simulate(days=10, seed=1)
+    log = write_tidy(tmp_path / "off.csv", times, measured, t_out, np.zeros(len(times)))
+    book = tmp_path / "book.xlsx"
+    run_cli("new", book)
+    code, out, err = run_cli("fit", log, "--into", book)
+    assert code == 0, err
+    assert "too few hours with the AC off (" in err and "and on (0)" in err
+    assert "γ is not identified" in err and "Inputs were not changed" in err
+    wb = openpyxl.load_workbook(book)
+    assert _value(wb, "epsilon") == 0.8 and _value(wb, "gamma_f_per_kw") == -1.5  # the template's, kept
+    assert _value(wb, "fit_quality") == "weak" and _value(wb, "fit_gamma_f_per_kw") == 0.0
+    code, _, err = run_cli("optimize", book)
+    assert code == 0, err

@@ -144,7 +144,11 @@ def fit_hourly_log(hourly: HourlyLog, holdout_days=None, sources=(), notes=()) -
     in_sample = holdout_h == 0 or not test.any()
     temp, t_out, power = hourly.temp_f, hourly.t_out_f, hourly.power_kw
     k = np.flatnonzero(train)
-    model = fit_from_design(np.column_stack([temp[k], t_out[k], power[k], np.ones(len(k))]), temp[k + 1], index=k)
+    try:
+        model = fit_from_design(np.column_stack([temp[k], t_out[k], power[k], np.ones(len(k))]), temp[k + 1],
+                                index=k)
+    except ValueError as exc:
+        raise InputError(f"the log does not determine the model ({exc})", where=where) from None
     scored = train if in_sample else test
     step = np.where(scored, one_step_f(model, temp, t_out, power), np.nan)
     one_step = np.full(hourly.n_hours, np.nan)

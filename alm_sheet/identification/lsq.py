@@ -131,14 +131,26 @@ def design(temp_f, t_out_f, power_kw, segment_starts=None):
 def solve_normal_equations(gram, moment, tol=1e-9):
     """argmin ‖y − Xθ‖² subject to the model's bounds, from ``gram`` = XᵀX (4×4) and ``moment`` =
     Xᵀy (4). Returns (θ, names of the active bounds). Exact: every active set is tried, the
-    KKT point (feasible, multipliers ≥ 0) is the optimum of this convex problem."""
+    KKT point (feasible, multipliers ≥ 0) is the optimum of this convex problem. Data that leave
+    a direction undetermined (a column that never varies, e.g. the AC never ran) get a
+    vanishing ridge, so the answer is the smallest such θ rather than no answer."""
     gram = np.asarray(gram, dtype=float)
     moment = np.asarray(moment, dtype=float)
-    scale = np.sqrt(np.maximum(np.diag(gram), 1e-300))  # equilibrate: T ~ 75, P ~ 3, 1
+    diag = np.diag(gram)
+    scale = np.sqrt(np.where(diag > 1e-12 * max(diag.max(), 1e-300), diag, 1.0))  # equilibrate: T ~ 75, P ~ 3
     q = gram / np.outer(scale, scale)
     r = moment / scale
     g = _G / scale  # G·θ = (G/s)·(s·θ)
-    best, best_obj = None, math.inf
+    for ridge in (0.0, 1e-10, 1e-7):
+        found = _active_set(q + ridge * np.trace(q) / 4 * np.eye(4), r, g, tol)
+        if found is not None:
+            z, active = found
+            return z / scale, tuple(BOUND_NAMES[i] for i in active)
+    raise ValueError("no feasible least-squares solution (degenerate data)")
+
+
+def _active_set(q, r, g, tol):
+    best, best_obj, best_active = None, math.inf, ()
     for size in range(0, 5):
         for active in itertools.combinations(range(len(_H)), size):
             if 0 in active and 1 in active:
@@ -146,17 +158,14 @@ def solve_normal_equations(gram, moment, tol=1e-9):
             z, lam = _equality_qp(q, r, g[list(active)], _H[list(active)])
             if z is None:
                 continue
-            feasible = np.all(g @ z <= _H + tol * (1 + np.abs(_H)))
-            if not feasible:
+            if not np.all(g @ z <= _H + tol * (1 + np.abs(_H))):
                 continue
-            obj = 0.5 * z @ q @ z - r @ z
             if np.all(lam >= -tol * (1 + np.abs(lam).max(initial=0.0))):
-                return z / scale, tuple(BOUND_NAMES[i] for i in active)
+                return z, active
+            obj = 0.5 * z @ q @ z - r @ z
             if obj < best_obj:  # numerically borderline multipliers: keep the best feasible point
                 best, best_obj, best_active = z, obj, active
-    if best is None:
-        raise ValueError("no feasible least-squares solution (degenerate data)")
-    return best / scale, tuple(BOUND_NAMES[i] for i in best_active)
+    return None if best is None else (best, best_active)
 
 
 def _equality_qp(q, r, g_a, h_a):
@@ -267,7 +276,8 @@ def fit_from_design(x, y, index=None, compensate=True) -> ModelFit:
     cov_theta = sigma2 * (inv @ gram @ inv if noise_var > 0 else inv)
     jac = _jacobian(theta)
     cov_params = jac @ cov_theta @ jac.T
-    params = physical(theta)
+    # rounding can leave a parameter held at a bound a hair outside it (β = −1e-13)
+    params = {name: min(max(v, _PHYS_BOUNDS[name][0]), _PHYS_BOUNDS[name][1]) for name, v in physical(theta).items()}
     intervals = {}
     for i, name in enumerate(PARAMS):
         half = Z95 * math.sqrt(max(cov_params[i, i], 0.0))
