@@ -115,12 +115,15 @@ def _boundary_temps(time_s, temp_f, hour_s, dur_s):
     out = np.full(len(hour_s), np.nan)
     if len(t) == 0:
         return out
-    csum = np.concatenate([[0.0], np.cumsum(v)])
+    center = float(np.median(v))  # cumulative sums of small numbers: a reading of 73.1 stays 73.1
+    csum = np.concatenate([[0.0], np.cumsum(v - center)])
     lo = np.searchsorted(t, hour_s - WINDOW_S, side="left")
     hi = np.searchsorted(t, hour_s + WINDOW_S, side="right")
     count = hi - lo
     has = count > 0
-    out[has] = (csum[hi[has]] - csum[lo[has]]) / count[has]
+    out[has] = center + (csum[hi[has]] - csum[lo[has]]) / count[has]
+    one = count == 1
+    out[one] = v[lo[one]]
     # No reading at the hour start: interpolate between neighbouring readings.
     idx = np.searchsorted(t, hour_s, side="left")
     need = ~has & (idx > 0) & (idx < len(t))

@@ -25,7 +25,7 @@ from ..sheetio import col_index, parse_ref
 from .fit import FitReport, hour_starts_local
 
 MODEL_SHEET = "Model"
-TABLE_HEADER_ROW = 24
+TABLE_HEADER_ROW = 30  # room above for up to 11 lines of warnings and notes
 # (defined name, label, unit, help): the rows added to an Inputs sheet that lacks them.
 # (defined name, label, unit, help) as the template lays them out (``contract.SCALARS``, where
 # they are the last rows); used for a workbook made before β and g existed.
