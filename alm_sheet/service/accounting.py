@@ -1,0 +1,87 @@
+"""Accounting of an hour: the power the AC is estimated to run (level sent, the board's last plan,
+or its thermostat), the room temperature it leads to, and the readable log line."""
+
+from __future__ import annotations
+
+import datetime as dt
+from typing import Optional
+
+from ..levels import level_to_power_kw
+from ..runlog import RunLog, so_far_text
+from ..settings import Settings
+from ..thermal import next_temperature_f, power_to_reach_kw
+from .clock import HOUR, UTC, day_position
+from .config import RunConfig
+
+
+def _thermostat_power(settings: Settings, temp_f, t_out_f):
+    """What the AC's own thermostat runs for one hour (the board's fail-safe)."""
+    want = power_to_reach_kw(temp_f, settings.t_set_f, t_out_f, settings.epsilon, settings.gamma_f_per_kw)
+    return float(min(max(want, settings.p_min_kw), settings.p_max_kw))
+
+
+def assumed_level(last_acked: Optional[dict], hour: dt.datetime):
+    """The level the board runs at ``hour`` on its own: the last acknowledged plan, as long as
+    its link timeout has not fired (no contact since that push) and the plan reaches the hour."""
+    if not last_acked or not last_acked.get("plan_levels"):
+        return None
+    made = dt.datetime.fromisoformat(last_acked["hour_utc"]).astimezone(UTC)
+    idle = hour - made
+    timeout = dt.timedelta(minutes=last_acked.get("board_timeout_min") or 90)
+    j = int(idle / HOUR)
+    if idle >= timeout or j >= len(last_acked["plan_levels"]):
+        return None
+    return int(last_acked["plan_levels"][j])
+
+
+def _state(cfg: RunConfig, log: RunLog):
+    last = log.last_row()
+    s = cfg.settings
+    if last is None:
+        return float(s.t_initial_f), s.p_initial_kw, 0.0, 0.0, last
+    return (float(last["temp_end_f"]), last["power_est_kw"], float(last["cost_so_far_usd"] or 0.0),
+            float(last["discomfort_so_far_f_h"] or 0.0), last)
+
+
+def _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events):
+    """(power estimate kW, basis, temp at end)."""
+    s = cfg.settings
+    if level_sent is not None:
+        p, basis = float(level_to_power_kw(level_sent, s.p_max_kw)), "level sent"
+    else:
+        lvl = assumed_level(last_acked, hour)
+        if lvl is not None:
+            p, basis = float(level_to_power_kw(lvl, s.p_max_kw)), f"board on its last plan (level {lvl})"
+        else:
+            p, basis = _thermostat_power(s, temp0, t_out), "thermostat (board in its fail-safe)"
+    return p, basis, float(next_temperature_f(temp0, t_out, p, s.epsilon, s.gamma_f_per_kw))
+
+
+def format_row(row: dict, tz=None, counts=None) -> str:
+    """One readable log line per hour (on a DST change day, which hour of how many);
+    ``counts`` = (hours run, hours missed) so far, for the cost total."""
+    local = dt.datetime.fromisoformat(row["hour_local"])
+    price = row["price_used_per_mwh"]
+    when = local.isoformat(" ", "minutes")
+    if tz is not None:
+        index, n = day_position(local, tz)
+        if n != 24:
+            when += f" (hour {index} of a {n}-hour day)"
+    parts = [when,
+             f"price {price:.2f} $/MWh ({row['price_source']})" if price is not None else "price -"]
+    if row["kind"] == "missed":
+        parts.append("MISSED (service not running)")
+    else:
+        levels = row.get("plan_levels") or []
+        parts.append(f"plan {','.join(str(v) for v in levels[:12])}{'…' if len(levels) > 12 else ''}"
+                     if levels else "no plan")
+        parts.append(f"sent level {row['level_sent']} (board {row['board_mode']})" if row["level_sent"] is not None
+                     else f"not sent ({row['board_ack']})")
+    parts.append(f"room {row['temp_end_f']:.2f} °F")
+    parts.append(so_far_text(row["cost_so_far_usd"], *counts) if counts is not None
+                 else f"cost so far ${row['cost_so_far_usd']:.4f}")
+    parts.append(f"discomfort {row['discomfort_so_far_f_h']:.2f} °F·h")
+    line = "  ".join(parts)
+    if row.get("events"):
+        line += f"  [{row['events']}]"
+    return line
