@@ -41,6 +41,9 @@ from .plan import hourly_cost
 from .settings import MAX_HOURS, HourlyInputs, Settings, expand_comfort
 
 STRATEGIES = ("inelastic", "da_plan", "mpc", "hindsight")
+# Added next to "mpc" when the run has them: the MPC adapting its model online (--adapt) and the
+# MPC knowing the true plant (--plant-* given): what a wrong model costs and what adaptation wins back.
+EXTRA_STRATEGIES = ("mpc_adapt", "mpc_true")
 PROFILE_HOURS = 24
 TEXT_COLUMNS = ("location", "rt_location", "station")  # scorecard columns that hold text from the data
 # A spreadsheet app runs CSV text that starts with one of these as a formula (CSV injection).
@@ -50,7 +53,14 @@ STRATEGY_LABELS = {
     "da_plan": "Day-ahead plan at RT",
     "mpc": "MPC (hourly)",
     "hindsight": "Hindsight optimum",
+    "mpc_adapt": "MPC adapting its model",
+    "mpc_true": "MPC knowing the true plant",
 }
+
+
+def strategies_of(result: MpcResult) -> tuple:
+    """The strategies of ``result``'s scorecard: the four, then mpc_adapt / mpc_true when run."""
+    return STRATEGIES + tuple(s for s in EXTRA_STRATEGIES if s in result.compare)
 KPIS = (("energy_kwh", "kWh"), ("cost_usd", "$"), ("peak_kw", "kW"), ("discomfort_f_h", "°F·h"))
 # Weather station used for a price location when --station is not given.
 DEFAULT_STATION = {
@@ -72,6 +82,7 @@ class SeasonData:
     weather_filled: int
     sources: list
     rt_location: str = ""
+    hours_utc: Optional[list] = None  # the grid's hour starts, aware (UTC)
 
 
 @dataclass(frozen=True)
@@ -246,7 +257,7 @@ def load_season(price_paths, weather_path, location: str, start, days: int, sett
         cmin, cmax = comfort_profile.expand(settings, [h.hour for h in local])
     hourly = HourlyInputs(local, price_da, t_out, cmin, cmax, price_rt)
     return SeasonData(hourly, location, weather.station, int(np.isnan(price_rt).sum()), int(t_filled.sum()),
-                      [str(p) for p in price_paths] + [str(weather_path)], rt_location or location)
+                      [str(p) for p in price_paths] + [str(weather_path)], rt_location or location, grid)
 
 
 def _first_offset(paths, location):
@@ -289,6 +300,7 @@ def scorecard_rows(result: MpcResult, labels: Optional[dict] = None):
     """Per-day rows and a final 'total' row: dicts with the columns of :func:`scorecard_header`
     (``labels`` gives the text columns location, rt_location, station; default empty)."""
     series = result.strategy_series()
+    strategies = strategies_of(result)
     rows = []
     days = list(np.unique(result.day)) + ["total"]
     for d in days:
@@ -301,22 +313,22 @@ def scorecard_rows(result: MpcResult, labels: Optional[dict] = None):
             "mean_price_rt": float(np.mean(result.price_rt[idx])),
             "rt_hours_filled": int(result.rt_filled[idx].sum()),
         }
-        for name in STRATEGIES:
+        for name in strategies:
             power, temp = series[name]
             for key, value in kpis(result.price_rt[idx], power[idx], temp[idx], result.comfort_min_f[idx],
                                    result.comfort_max_f[idx]).items():
                 row[f"{name}_{key}"] = value
-        for name in STRATEGIES[1:]:
+        for name in strategies[1:]:
             row[f"{name}_savings_pct"] = _savings(row["inelastic_cost_usd"], row[f"{name}_cost_usd"])
         row.update({key: str((labels or {}).get(key, "")) for key in TEXT_COLUMNS})
         rows.append(row)
     return rows
 
 
-def scorecard_header():
+def scorecard_header(strategies=STRATEGIES):
     cols = ["day", "hours", "mean_price_da", "mean_price_rt", "rt_hours_filled"]
-    cols += [f"{s}_{k}" for s in STRATEGIES for k, _ in KPIS]
-    cols += [f"{s}_savings_pct" for s in STRATEGIES[1:]]
+    cols += [f"{s}_{k}" for s in strategies for k, _ in KPIS]
+    cols += [f"{s}_savings_pct" for s in strategies[1:]]
     return cols + list(TEXT_COLUMNS)
 
 
@@ -325,10 +337,15 @@ def csv_text(value: str) -> str:
     return "'" + value if value.startswith(FORMULA_PREFIXES) else value
 
 
+def _strategies_of_rows(rows):
+    keys = rows[0] if rows else {}
+    return STRATEGIES + tuple(s for s in EXTRA_STRATEGIES if f"{s}_cost_usd" in keys)
+
+
 def scorecard_csv_text(rows) -> str:
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    header = scorecard_header()
+    header = scorecard_header(_strategies_of_rows(rows))
     writer.writerow(header)
     for row in rows:
         writer.writerow([f"{v:.6f}".rstrip("0").rstrip(".") if isinstance(v, float) else
@@ -364,7 +381,8 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
 
     ws = wb.active
     ws.title = "Scorecard"
-    header = scorecard_header()
+    strategies = strategies_of(result)
+    header = scorecard_header(strategies)
     _append(ws, ["alm-sheet backtest scorecard: " + info.get("title", "")])
     ws["A1"].font = Font(bold=True, size=14)
     ws.append(["Costs at real-time prices; savings against the inelastic thermostat baseline."])
@@ -384,7 +402,7 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
         chart.title = "Daily cost at RT prices by strategy"
         chart.y_axis.title = "$"
         chart.height, chart.width = 8, 22
-        for name in STRATEGIES:
+        for name in strategies:
             col = header.index(f"{name}_cost_usd") + 1
             chart.add_data(Reference(ws, min_col=col, min_row=3, max_row=last - 1), titles_from_data=True)
         chart.set_categories(Reference(ws, min_col=1, min_row=4, max_row=last - 1))
@@ -402,6 +420,9 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
         ("Inelastic baseline at RT", result.cost_inelastic_rt, "$"),
         ("MPC savings vs baseline", total["mpc_savings_pct"], "%"),
         ("Discomfort, MPC", result.discomfort_mpc_f_h, "°F·h"),
+        *[(f"Cost at RT, {STRATEGY_LABELS[n]}", total[f"{n}_cost_usd"], "$") for n in strategies[4:]],
+        *[(f"Discomfort, {STRATEGY_LABELS[n]}", total[f"{n}_discomfort_f_h"], "°F·h") for n in strategies[4:]],
+        ("Outdoor forecast of the controller", result.forecast_name, ""),
         ("Hours", result.n_hours, "h"),
         ("RT hours filled", int(result.rt_filled.sum()), "h"),
     ]
@@ -436,7 +457,7 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
     hs = wb.create_sheet("Hours")
     cols = ["hour_start", "price_da", "price_rt", "rt_filled", "t_out_f", "comfort_min_f", "comfort_max_f"]
     series = result.strategy_series()
-    for name in STRATEGIES:
+    for name in strategies:
         cols += [f"{name}_power_kw", f"{name}_temp_f"]
     hs.append(cols)
     for cell in hs[1]:
@@ -446,7 +467,7 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
         line = [result.hour_start[k], float(result.price_da[k]), float(result.price_rt[k]),
                 "filled" if result.rt_filled[k] else "", None if t_out is None else float(t_out[k]),
                 float(result.comfort_min_f[k]), float(result.comfort_max_f[k])]
-        for name in STRATEGIES:
+        for name in strategies:
             power, temp = series[name]
             line += [round(float(power[k]), 6), round(float(temp[k]), 6)]
         hs.append(line)
@@ -454,7 +475,40 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
         cell.number_format = "yyyy-mm-dd hh:mm"
     hs.column_dimensions["A"].width = 18
     hs.freeze_panes = "B2"
+    if result.options.adapt:
+        write_adaptation_sheet(wb, result.adapt_log, kpis=[
+            (STRATEGY_LABELS[n], total[f"{n}_cost_usd"], total[f"{n}_discomfort_f_h"]) for n in strategies[2:]])
     save_workbook(wb, target)
+
+
+def write_adaptation_sheet(wb, updates, title="Adaptation", kpis=()):
+    """Every check of the online adapter: hour, hours of data, accepted or not and why, the
+    candidate and the model in use after it, and both one-step RMSEs (°F) on the recent hours."""
+    from openpyxl.styles import Font
+
+    from .identification.online import ADAPT_COLUMNS
+
+    if title in wb.sheetnames:
+        del wb[title]
+    ws = wb.create_sheet(title)
+    ws.append(["Online adaptation (recursive least squares with forgetting; docs/model.md, Adaptation): "
+               f"{sum(u.accepted for u in updates)} of {len(updates)} check(s) accepted"])
+    ws["A1"].font = Font(bold=True)
+    if kpis:
+        ws.append(["strategy", "cost at RT ($)", "discomfort (°F·h)"])
+        for label, cost, disc in kpis:
+            _append(ws, [label, cost, disc])
+        ws.append([])
+    ws.append(list(ADAPT_COLUMNS))
+    for cell in ws[ws.max_row]:
+        cell.font = Font(bold=True)
+    for u in updates:
+        row = u.as_row()
+        _append(ws, [row[c] if not (isinstance(row[c], float) and row[c] != row[c]) else None
+                     for c in ADAPT_COLUMNS])
+    ws.column_dimensions["A"].width = 28
+    ws.column_dimensions["D"].width = 40
+    return ws
 
 
 def run_backtest(price_paths, weather_path, location, start, days, settings: Settings, options: MpcOptions,
@@ -467,6 +521,13 @@ def run_backtest(price_paths, weather_path, location, start, days, settings: Set
     season = load_season(price_paths, weather_path, location, start, days, settings, station, timezone,
                          options.max_gap_h, rt_location, comfort_profile)
     n = season.hourly.n_hours
+    from .forecast import FORECAST_KINDS, make_forecast
+
+    if isinstance(options.forecast, (str, Path)) and options.forecast not in FORECAST_KINDS:
+        import dataclasses
+
+        options = dataclasses.replace(options, forecast=make_forecast(options.forecast, season.hours_utc,
+                                                                      season.station))
     with tqdm(total=n, unit="h", desc=f"MPC {location}", disable=None if progress else True) as bar:
         result = run_mpc(settings, season.hourly, options, progress=lambda k: bar.update(),
                          hour_label=lambda k: f"{location} hour {season.hourly.hour_start[k]:%Y-%m-%d %H:%M}",

@@ -44,6 +44,8 @@ import numpy as np
 
 from .errors import InfeasibleError, InputError
 from .fast_lp import WINDOW_SOLVERS, make_window_solver
+from .forecast import make_forecast
+from .identification.online import OnlineAdapter, ThermalModel
 from .levels import power_to_level
 from .plan import explain_discomfort, hourly_cost, solve_power
 from .settings import MAX_HOURS, HourlyInputs, Settings
@@ -70,6 +72,16 @@ class MpcOptions:
     # hours for a season, so it stops here with its best schedule (never worse than the MPC's,
     # which it starts from) and the result says so. None: no limit.
     hindsight_time_limit_s: Optional[float] = 30.0
+    # What the controller knows (see alm_sheet.forecast and docs/model.md "Adaptation"): the
+    # outdoor forecast ("perfect", "persistence" or a forecast object), noise on its view of the
+    # room (°F, one σ, seeded), and online adaptation of its model (the strategy "mpc_adapt").
+    forecast: object = "perfect"
+    measurement_noise_f: float = 0.0
+    noise_seed: int = 0
+    adapt: bool = False
+    adapt_forgetting: float = 0.99
+    adapt_min_hours: int = 48
+    adapt_window_h: int = 48
 
     def validate(self, settings: Settings) -> "MpcOptions":
         if not 1 <= int(self.horizon_h) <= MAX_HOURS or int(self.horizon_h) != self.horizon_h:
@@ -91,6 +103,15 @@ class MpcOptions:
         if self.rt_gap_fill not in RT_GAP_FILLS:
             raise InputError(f"RT gap fill must be one of {', '.join(RT_GAP_FILLS)}, got {self.rt_gap_fill!r}",
                              where="--rt-gap-fill")
+        if not self.measurement_noise_f >= 0:
+            raise InputError(f"measurement noise must be >= 0 °F, got {self.measurement_noise_f}",
+                             where="--measurement-noise-f")
+        if not 0.0 < self.adapt_forgetting <= 1.0:
+            raise InputError(f"forgetting factor must be in (0, 1], got {self.adapt_forgetting}",
+                             where="--adapt-forgetting")
+        if self.adapt_min_hours < 1 or self.adapt_window_h < 1:
+            raise InputError("adaptation needs at least 1 hour of data and a window of at least 1 hour",
+                             where="--adapt-min-hours")
         plant_settings(settings, self)  # validates the true ε/γ
         return self
 
@@ -262,6 +283,11 @@ class MpcResult:
     options: MpcOptions
     solver: str
     notes: list = field(default_factory=list)
+    # More closed loops on the same data (name: (power_kw, temp_f)): "mpc_adapt" (the model
+    # adapted online), "mpc_true" (the MPC knowing the true plant); and the adapter's checks.
+    compare: dict = field(default_factory=dict)
+    adapt_log: list = field(default_factory=list)
+    forecast_name: str = "perfect"
 
     @property
     def n_hours(self):
@@ -283,6 +309,7 @@ class MpcResult:
             "da_plan": (self.power_da_plan_kw, self.temp_da_plan_f),
             "mpc": (self.power_kw, self.temp_f),
             "hindsight": (self.power_perfect_kw, self.temp_perfect_f),
+            **self.compare,
         }
 
     @property
@@ -393,6 +420,82 @@ def _why_infeasible(settings, hourly, t, n_active, price, t_out, cmin, cmax, t_n
             f"'hard'); in the window from this hour: {shown}")
 
 
+def model_settings(settings: Settings, model: ThermalModel) -> Settings:
+    """The LP's settings for ``model``: its ε and γ; β and g enter through the driving temperature
+    (:meth:`ThermalModel.driving_f`) passed as the window's outdoor temperature, so β = 1, g = 0 here."""
+    values = {"epsilon": model.epsilon, "gamma_f_per_kw": model.gamma_f_per_kw}
+    if hasattr(settings, "outdoor_coupling"):
+        values.update(outdoor_coupling=1.0, heat_gain_f=0.0)
+    return settings.with_values(**values)
+
+
+def _closed_loop(settings: Settings, options: MpcOptions, data, model: ThermalModel, plant: ThermalModel,
+                 adapter: Optional[OnlineAdapter], window_solver, progress, infeasible, hour_label=None):
+    """One receding-horizon run: the controller plans with ``model`` (re-estimated by ``adapter``
+    when given) on the forecast and its (noisy) view of the room; the room follows ``plant``."""
+    da, rt, t_out, cmin, cmax, known, dst_hod, noise, forecast = data
+    n, horizon = len(da), int(options.horizon_h)
+    name = options.window_solver_name(settings)
+    solver = window_solver or make_window_solver(name, model_settings(settings, model), horizon)
+    power = np.zeros(n)
+    temp = np.zeros(n)
+    objective = np.zeros(n)
+    n_forecast = np.zeros(n, dtype=int)
+    price_known = np.zeros(n)
+    snap_p = np.full((n, horizon), np.nan)
+    snap_price = np.full((n, horizon), np.nan)
+    snap_fc = np.zeros((n, horizon), dtype=bool)
+    updates = []
+    t_true, p_prev = float(settings.t_initial_f), settings.p_initial_kw
+    for t in range(n):
+        w_price, w_tout, w_cmin, w_cmax, n_active, is_fc = window_inputs(
+            t, horizon, options.horizon_mode, da, rt, t_out, cmin, cmax, known[t], dst_hod)
+        w_tout = forecast.window(t, w_tout, t_out)
+        t_seen = t_true + noise[t]  # the controller's view of the room
+        try:
+            plan, obj = solver.solve(w_price, model.driving_f(w_tout), w_cmin, w_cmax, t_seen, p_prev, n_active)
+        except InfeasibleError:
+            if infeasible is None:
+                plan, obj = _soft_plan(settings, model, w_price, w_tout, w_cmin, w_cmax, t_seen, p_prev, n_active)
+            else:
+                raise infeasible(t, n_active, (w_price, w_tout, w_cmin, w_cmax), t_seen, p_prev) from None
+        snap_p[t, :n_active] = plan
+        snap_price[t, :n_active] = w_price[:n_active]
+        snap_fc[t, :n_active] = is_fc[:n_active]
+        n_forecast[t] = int(is_fc[:n_active].sum())
+        objective[t] = obj
+        price_known[t] = w_price[0]
+        p_apply = float(plan[0])
+        t_next = float(next_temperature_f(t_true, t_out[t], p_apply, plant.epsilon, plant.gamma_f_per_kw,
+                                          plant.outdoor_coupling, plant.heat_gain_f))
+        if adapter is not None:
+            update = adapter.observe(t_seen, t_out[t], p_apply, t_next + noise[t + 1],
+                                     when=hour_label(t) if hour_label else t)
+            if update is not None:
+                updates.append(update)
+                if update.accepted:
+                    model = update.model
+                    solver = make_window_solver(name, model_settings(settings, model), horizon)
+        t_true = t_next
+        power[t], temp[t] = p_apply, t_true
+        p_prev = p_apply
+        if progress is not None:
+            progress(t)
+    return {"power": power, "temp": temp, "objective": objective, "n_forecast": n_forecast,
+            "price_known": price_known, "snap_p": snap_p, "snap_price": snap_price, "snap_fc": snap_fc,
+            "updates": updates, "solver": solver}
+
+
+def _soft_plan(settings, model, price, t_out, cmin, cmax, t_now, p_prev, n_active):
+    """A comparison loop (adapting, or on the true plant) that meets a hard zone it cannot keep
+    plans that hour with the soft zone rather than stopping the whole run."""
+    soft = model_settings(settings, model).with_values(comfort_mode="soft")
+    n = n_active
+    power, sol = solve_power(soft, price[:n], model.driving_f(t_out[:n]), cmin[:n], cmax[:n], "highs", t_now,
+                             p_prev)
+    return power, float(sol.objective)
+
+
 def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcOptions(),
             progress: Optional[Callable[[int], None]] = None,
             hour_label: Optional[Callable[[int], str]] = None, window_solver=None,
@@ -410,43 +513,40 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
     t_out = np.asarray(hourly.t_out_f, dtype=float)
     cmin = np.asarray(hourly.comfort_min_f, dtype=float)
     cmax = np.asarray(hourly.comfort_max_f, dtype=float)
-    n, horizon = len(da), int(options.horizon_h)
+    n = len(da)
     day, hod = calendar(hourly.hour_start)
     known = known_da_until(day, hod, options.da_publish_hour)
     # With 23/25-hour (DST) days "the same hour yesterday" is not 24 rows back.
     dst_hod = None if np.array_equal(hod, (hod[0] + np.arange(n)) % 24) else hod
 
-    solver = window_solver or make_window_solver(options.window_solver_name(settings), settings, horizon)
-    power = np.zeros(n)
-    temp = np.zeros(n)
-    objective = np.zeros(n)
-    n_forecast = np.zeros(n, dtype=int)
-    price_known = np.zeros(n)
-    snap_p = np.full((n, horizon), np.nan)
-    snap_price = np.full((n, horizon), np.nan)
-    snap_fc = np.zeros((n, horizon), dtype=bool)
+    forecast = make_forecast(options.forecast)
+    noise = np.zeros(n + 1)
+    if options.measurement_noise_f > 0:
+        noise = np.random.default_rng(options.noise_seed).normal(0.0, options.measurement_noise_f, n + 1)
+    workbook_model = ThermalModel.from_settings(settings)
+    plant_model = ThermalModel.from_settings(plant)
+    data = (da, rt, t_out, cmin, cmax, known, dst_hod, noise, forecast)
 
-    t_now, p_prev = float(settings.t_initial_f), settings.p_initial_kw
-    for t in range(n):
-        w_price, w_tout, w_cmin, w_cmax, n_active, is_fc = window_inputs(
-            t, horizon, options.horizon_mode, da, rt, t_out, cmin, cmax, known[t], dst_hod)
-        try:
-            plan, obj = solver.solve(w_price, w_tout, w_cmin, w_cmax, t_now, p_prev, n_active)
-        except InfeasibleError:
-            raise InfeasibleError(_why_infeasible(settings, hourly, t, n_active, w_price, w_tout, w_cmin, w_cmax,
-                                                  t_now, p_prev)) from None
-        snap_p[t, :n_active] = plan
-        snap_price[t, :n_active] = w_price[:n_active]
-        snap_fc[t, :n_active] = is_fc[:n_active]
-        n_forecast[t] = int(is_fc[:n_active].sum())
-        objective[t] = obj
-        price_known[t] = w_price[0]
-        p_apply = float(plan[0])
-        t_now = float(next_temperature_f(t_now, t_out[t], p_apply, plant.epsilon, plant.gamma_f_per_kw))
-        power[t], temp[t] = p_apply, t_now
-        p_prev = p_apply
-        if progress is not None:
-            progress(t)
+    def infeasible(t, n_active, w, t_now, p_prev):
+        return InfeasibleError(_why_infeasible(settings, hourly, t, n_active, *w, t_now, p_prev))
+
+    main = _closed_loop(settings, options, data, workbook_model, plant_model, None, window_solver, progress,
+                        infeasible)
+    compare, adapt_log = {}, []
+    if options.adapt:
+        adapter = OnlineAdapter(workbook_model, options.adapt_forgetting, options.adapt_min_hours,
+                                options.adapt_window_h)
+        run = _closed_loop(settings, options, data, workbook_model, plant_model, adapter, None, None, None,
+                           hour_label=label)
+        compare["mpc_adapt"] = (run["power"], run["temp"])
+        adapt_log = run["updates"]
+    if plant_model != workbook_model:
+        run = _closed_loop(settings, options, data, plant_model, plant_model, None, None, None, None)
+        compare["mpc_true"] = (run["power"], run["temp"])
+    power, temp, objective = main["power"], main["temp"], main["objective"]
+    n_forecast, price_known = main["n_forecast"], main["price_known"]
+    snap_p, snap_price, snap_fc = main["snap_p"], main["snap_price"], main["snap_fc"]
+    solver = main["solver"]
 
     backend = options.rebuild_backend(settings)
     notes = []
@@ -466,6 +566,13 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
     if not hind.proven:
         notes.append(f"hindsight optimum: {hind.solver} stopped after {options.hindsight_time_limit_s:g} s with its best "
                      f"schedule, not proven optimal (--hindsight-time-limit, or --solver highs for part-load seasons)")
+    if forecast.fallback_hours:
+        notes.append(f"outdoor forecast file: {forecast.fallback_hours} window hour(s) had no issued forecast and "
+                     "took persistence (the same hour the day before)")
+    if adapt_log:
+        accepted = [u for u in adapt_log if u.accepted]
+        notes.append(f"adaptation: {len(accepted)} of {len(adapt_log)} check(s) accepted a new model"
+                     + (f"; last: {accepted[-1].model.text()}" if accepted else ""))
     if filled.any():
         notes.append(f"{int(filled.sum())} real-time hour(s) were missing and filled "
                      f"({'interpolated' if options.rt_gap_fill == 'interpolate' else 'interpolated or DA'})")
@@ -475,5 +582,6 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
         n_forecast=n_forecast, snapshot_power_kw=snap_p, snapshot_price=snap_price, snapshot_forecast=snap_fc,
         power_da_plan_kw=p_da, temp_da_plan_f=temp_da, power_perfect_kw=p_hind, temp_perfect_f=temp_hind,
         power_inelastic_kw=p_in, temp_inelastic_f=temp_in, day=day, settings=settings, options=options,
-        solver=getattr(solver, "name", str(solver)), notes=notes,
+        solver=getattr(solver, "name", str(solver)), notes=notes, compare=compare, adapt_log=adapt_log,
+        forecast_name=forecast.name,
     )

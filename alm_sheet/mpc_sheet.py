@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .charts import add_secondary_axis, line_chart
-from .errors import InfeasibleError
+from .errors import InfeasibleError, InputError
 from .mpc import MpcOptions, MpcResult, run_mpc
 from .sheetio import col_letter, read_inputs
 
@@ -176,6 +176,9 @@ def _write_plans_cells(store, result: MpcResult):
     return 3 + len(hours), len(headers)
 
 
+ADAPT_SHEET = "MPC adaptation"
+
+
 def write_mpc_sheets(store, result: MpcResult, solved_at: str):
     """Write (or replace) the MPC sheets, their defined names and charts into an openpyxl store."""
     from openpyxl.styles import Alignment, Font
@@ -197,6 +200,15 @@ def write_mpc_sheets(store, result: MpcResult, solved_at: str):
         cell.font = bold
     ps.column_dimensions["A"].width = 18
     _plans_chart(ps, plans_last_row, plans_cols)
+    if result.options.adapt or result.compare:
+        from .backtest import STRATEGY_LABELS, write_adaptation_sheet
+
+        series = result.strategy_series()
+        kpis = [(STRATEGY_LABELS[n], float((result.price_rt * series[n][0]).sum() / 1000.0), result.discomfort_of(n))
+                for n in ("mpc", *result.compare)]
+        write_adaptation_sheet(wb, result.adapt_log, ADAPT_SHEET, kpis)
+    elif ADAPT_SHEET in wb.sheetnames:
+        del wb[ADAPT_SHEET]  # a re-run without --adapt must not leave an old run's checks
 
 
 def _power_price_chart(ws, n):
@@ -227,6 +239,28 @@ def _hour_text(result, k):
     return f"{h:%Y-%m-%d %H:%M}" if hasattr(h, "strftime") else f"hour {k}"
 
 
+def bind_forecast(options: MpcOptions, hour_start, timezone, label) -> MpcOptions:
+    """``options`` with a forecast FILE (``--forecast PATH``) read and tied to the table's hours,
+    which need date-times and the Inputs time zone to be matched with the issue times."""
+    import dataclasses
+    from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+
+    from .forecast import FORECAST_KINDS, make_forecast
+
+    kind = options.forecast
+    if not isinstance(kind, (str, Path)) or kind in FORECAST_KINDS:
+        return options
+    if not hour_start or not isinstance(hour_start[0], dt.datetime) or not timezone:
+        raise InputError(f"{label}: --forecast FILE needs date-times in the hour column and the Inputs timezone "
+                         "(to match the forecasts' issue times)", where="--forecast")
+    try:
+        zone = ZoneInfo(timezone)
+    except (ZoneInfoNotFoundError, ValueError):
+        raise InputError(f"{label}: unknown time zone {timezone!r}", where="--forecast") from None
+    hours = [h.replace(tzinfo=zone) if h.tzinfo is None else h for h in hour_start]
+    return dataclasses.replace(options, forecast=make_forecast(kind, hours))
+
+
 def mpc_on_store(store, options: MpcOptions = MpcOptions(), now=None, progress=None) -> MpcResult:
     """Run the MPC over a workbook's hourly table and write the MPC sheets, through any cell store
     (an openpyxl store also gets the styling and charts)."""
@@ -234,6 +268,7 @@ def mpc_on_store(store, options: MpcOptions = MpcOptions(), now=None, progress=N
     from .sheetio import parse_ref
 
     settings, hourly, _info = read_inputs(store)
+    options = bind_forecast(options, hourly.hour_start, _info.get("timezone"), store.label)
     rt_ref = parse_ref(store.name_ref("price_rt_per_mwh") or "") or (C.HOURLY_SHEET, "C", C.HOURLY_FIRST_ROW,
                                                                         "C", C.HOURLY_LAST_ROW)
 

@@ -36,13 +36,41 @@ def _loop_options(p):
                    help="time limit of the part-load (MILP) hindsight optimum over the whole table (default 30 s)")
     p.add_argument("--rt-gap-fill", choices=RT_GAP_FILLS, default="interpolate",
                    help="longer RT gaps: error (interpolate) or the DA price (da)")
+    p.add_argument("--forecast", default="persistence", metavar="perfect|persistence|FILE",
+                   help="outdoor temperature the controller plans with: persistence (default: the same clock "
+                        "hour of the day before), perfect (the observed future), or a CSV of issued forecasts "
+                        "(issued,timestamp,temp_f[,station]; docs/model.md)")
+    p.add_argument("--measurement-noise-f", type=float, default=0.0, metavar="SIGMA",
+                   help="Gaussian noise (°F, one σ) on the controller's view of the room (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0)")
+    p.add_argument("--adapt", action="store_true",
+                   help="also run the MPC adapting its model online (recursive least squares; strategy mpc_adapt, "
+                        "every check in the adaptation sheet)")
+    p.add_argument("--adapt-forgetting", type=float, default=0.99, metavar="LAMBDA",
+                   help="forgetting factor of the adaptation (default 0.99: a memory of about 100 h)")
+    p.add_argument("--adapt-min-hours", type=int, default=48,
+                   help="hours of data before the first model update (default 48)")
 
 
 def _options(args):
     return MpcOptions(horizon_h=args.horizon, horizon_mode=args.horizon_mode, da_publish_hour=args.da_publish_hour,
                       plant_epsilon=args.plant_epsilon, plant_gamma_f_per_kw=args.plant_gamma, solver=args.solver,
                       max_gap_h=args.max_gap, rt_gap_fill=args.rt_gap_fill,
-                      hindsight_time_limit_s=args.hindsight_time_limit)
+                      hindsight_time_limit_s=args.hindsight_time_limit, forecast=_forecast(args.forecast),
+                      measurement_noise_f=args.measurement_noise_f, noise_seed=args.seed, adapt=args.adapt,
+                      adapt_forgetting=args.adapt_forgetting, adapt_min_hours=args.adapt_min_hours)
+
+
+def _forecast(text):
+    """perfect | persistence | a file of issued forecasts (checked here: exit 2 before any work)."""
+    from ..forecast import FORECAST_KINDS
+
+    if text in FORECAST_KINDS:
+        return text
+    if not Path(text).is_file():
+        raise InputError(f"--forecast {text!r}: expected perfect, persistence or a forecast CSV file "
+                         "(no such file)", where="--forecast")
+    return text
 
 
 def register(subparsers):
@@ -87,6 +115,7 @@ def cmd_mpc(args):
           f"realized at RT ${result.cost_realized_rt:,.2f}, hindsight ${result.cost_perfect_rt:,.2f}, "
           f"inelastic ${result.cost_inelastic_rt:,.2f}, discomfort {result.discomfort_mpc_f_h:.3f} °F·h "
           f"-> {args.output or args.path}")
+    _print_compare(result)
     for note in result.notes:
         print(f"  note: {note}")
     return 0
@@ -133,6 +162,7 @@ def cmd_backtest(args):
           f"${total['inelastic_cost_usd']:,.2f}, day-ahead plan ${total['da_plan_cost_usd']:,.2f}, "
           f"MPC ${total['mpc_cost_usd']:,.2f} ({total['mpc_savings_pct']:.1f} % saved), hindsight "
           f"${total['hindsight_cost_usd']:,.2f}; MPC discomfort {total['mpc_discomfort_f_h']:.2f} °F·h")
+    _print_compare(result, total)
     if profile:
         print(f"  comfort by hour of day from {profile.source}")
     if season.rt_missing:
@@ -143,6 +173,18 @@ def cmd_backtest(args):
     where = "" if args.output else f" (in {Path.cwd()})"  # the default names land in the current folder
     print(f"wrote {target} and {csv_target}{where}")
     return 0
+
+
+def _print_compare(result, total=None):
+    """One line for the MPC on the workbook's model against adapting / knowing the true plant."""
+    if not result.compare:
+        return
+    parts = []
+    for name in ("mpc", *result.compare):
+        power, _ = result.strategy_series()[name]
+        cost = total[f"{name}_cost_usd"] if total else float((result.price_rt * power).sum() / 1000.0)
+        parts.append(f"{name} ${cost:,.2f} / {result.discomfort_of(name):.2f} °F·h")
+    print(f"  forecast {result.forecast_name}; cost / discomfort: " + ", ".join(parts))
 
 
 def _backtest_outputs(args):
