@@ -79,7 +79,23 @@ STEP_COLUMNS = (
     ("window_prices", "TEXT", "Window prices (JSON, $/MWh)", "@"),
     ("window_forecast", "TEXT", "Window hours forecast (JSON)", "@"),
     ("board_timeout_min", "INTEGER", "Board link timeout (min)", "0"),
+    # State feedback (docs/run.md): the room temperature at the start of the hour as measured
+    # (NULL: no usable reading) and as the model predicted it from the hour before; the source
+    # of temp_start_f ("board", "file", "command" or "model").
+    ("room_temp_measured_f", "REAL", "Room temp. at start, measured (°F)", "0.00"),
+    ("room_temp_predicted_f", "REAL", "Room temp. at start, predicted (°F)", "0.00"),
+    ("room_temp_source", "TEXT", "Room temp. at start from", "@"),
+    # The hour's cost at its settled RT price (NULL until the RT price is known).
+    ("cost_settled_usd", "REAL", "Cost at settled RT ($)", "0.0000"),
 )
+# Columns added after schema 1 was released: an older log gets them (NULL) when opened.
+ADDED_COLUMNS = ("room_temp_measured_f", "room_temp_predicted_f", "room_temp_source", "cost_settled_usd")
+ADAPT_TABLE_COLUMNS = ("hour_utc", "accepted", "reason", "epsilon", "gamma_f_per_kw", "outdoor_coupling",
+                       "heat_gain_f", "cand_epsilon", "cand_gamma_f_per_kw", "cand_outdoor_coupling",
+                       "cand_heat_gain_f", "rmse_candidate_f", "rmse_current_f", "hours")
+# The power an hour's cost is counted with: the level the board acknowledged, else the estimate
+# of what it ran on its own (its last plan or the AC's thermostat) -- never $0 for a lost push.
+COST_POWER_SQL = "coalesce(power_sent_kw, power_est_kw)"
 STEP_NAMES = tuple(c[0] for c in STEP_COLUMNS)
 JSON_COLUMNS = ("plan_levels", "plan_power_kw", "window_prices", "window_forecast")
 
@@ -148,6 +164,13 @@ class RunLog:
             c.execute("CREATE TABLE IF NOT EXISTS prices (market TEXT NOT NULL, hour_utc TEXT NOT NULL, "
                       "price_per_mwh REAL NOT NULL, source TEXT, fetched_at TEXT, PRIMARY KEY (market, hour_utc))")
             c.execute("INSERT OR IGNORE INTO meta VALUES ('schema', ?)", (SCHEMA_VERSION,))
+            have = {r[1] for r in c.execute("PRAGMA table_info(steps)")}
+            for name, kind, _, _ in STEP_COLUMNS:
+                if name in ADDED_COLUMNS and name not in have:
+                    c.execute(f"ALTER TABLE steps ADD COLUMN {name} {kind}")
+            c.execute("CREATE TABLE IF NOT EXISTS adaptation (id INTEGER PRIMARY KEY AUTOINCREMENT, "
+                      + ", ".join(f"{n} {'TEXT' if n in ('hour_utc', 'reason') else 'REAL'}"
+                                  for n in ADAPT_TABLE_COLUMNS) + ")")
         version = self.meta().get("schema")
         if version != SCHEMA_VERSION:
             raise InputError(f"run log schema {version!r} is not {SCHEMA_VERSION!r} (written by another version)",
@@ -243,6 +266,31 @@ class RunLog:
                           (values["hour_utc"], values["logged_at"], kind, message))
         return True
 
+    def cost_summary(self) -> dict:
+        """The headline's parts over the hours run: settled at RT (cost and hours), the estimate
+        at the price used for the hours not settled yet, hours whose power is an estimate (no
+        push acknowledged), and hours missed."""
+        r = self.conn.execute(
+            "SELECT coalesce(sum(CASE WHEN cost_settled_usd IS NOT NULL THEN cost_settled_usd END), 0) AS settled, "
+            "coalesce(sum(cost_settled_usd IS NOT NULL), 0) AS settled_h, "
+            "coalesce(sum(CASE WHEN cost_settled_usd IS NULL THEN cost_hour_usd END), 0) AS estimate, "
+            "coalesce(sum(cost_settled_usd IS NULL), 0) AS estimate_h, "
+            "coalesce(sum(power_sent_kw IS NULL), 0) AS power_estimated_h, count(*) AS run_h "
+            "FROM steps WHERE kind = 'step'").fetchone()
+        missed = self.conn.execute("SELECT count(*) FROM steps WHERE kind = 'missed'").fetchone()[0]
+        return {**dict(r), "missed_h": missed}
+
+    def add_adaptation(self, hour: dt.datetime, row: dict):
+        """One check of the online adapter (:class:`alm_sheet.identification.online.AdaptUpdate`)."""
+        values = {**row, "hour_utc": hour_key(hour), "accepted": 1.0 if row["accepted"] else 0.0}
+        with self.transaction() as c:
+            c.execute(f"INSERT INTO adaptation ({', '.join(ADAPT_TABLE_COLUMNS)}) VALUES "
+                      f"({', '.join('?' * len(ADAPT_TABLE_COLUMNS))})",
+                      [_plain(values.get(n)) for n in ADAPT_TABLE_COLUMNS])
+
+    def adaptations(self) -> list:
+        return [dict(r) for r in self.conn.execute("SELECT * FROM adaptation ORDER BY id")]
+
     def add_event(self, kind, message, hour: Optional[dt.datetime] = None):
         with self.transaction() as c:
             c.execute("INSERT INTO events (hour_utc, logged_at, kind, message) VALUES (?, ?, ?, ?)",
@@ -260,6 +308,8 @@ class RunLog:
                 c.execute("UPDATE steps SET rt_settled_per_mwh = (SELECT price_per_mwh FROM prices p "
                           "WHERE p.market = 'RT' AND p.hour_utc = steps.hour_utc) "
                           "WHERE rt_settled_per_mwh IS NULL")
+                c.execute(f"UPDATE steps SET cost_settled_usd = rt_settled_per_mwh * {COST_POWER_SQL} / 1000.0 "
+                          "WHERE cost_settled_usd IS NULL AND kind = 'step' AND rt_settled_per_mwh IS NOT NULL")
 
     def prices(self, market) -> dict:
         """``{UTC hour start: $/MWh}`` of every hour of ``market`` seen so far."""
@@ -308,6 +358,28 @@ def so_far_text(cost_usd, hours_run, hours_missed) -> str:
     text = f"cost so far ${cost_usd or 0.0:.4f} over {hours_run} hours run"
     if hours_missed:
         text += f"; {hours_missed} hours missed (cost unknown)"
+    return text
+
+
+def headline_text(summary: dict) -> str:
+    """The run's cost headline: settled cost once the RT price is known, the rest labelled as an
+    estimate, e.g. 'cost so far $20.8412 over 24 hours run: $19.9012 settled at RT (23 h) +
+    $0.9400 estimated at the price used (1 h not settled yet); 2 hours missed (cost unknown)'."""
+    s = summary
+    total = s["settled"] + s["estimate"]
+    text = f"cost so far ${total:.4f} over {s['run_h']} hours run"
+    if s["run_h"]:
+        parts = []
+        if s["settled_h"]:
+            parts.append(f"${s['settled']:.4f} settled at RT ({s['settled_h']} h)")
+        if s["estimate_h"]:
+            parts.append(f"${s['estimate']:.4f} estimated at the price used ({s['estimate_h']} h not settled yet)")
+        text += ": " + " + ".join(parts)
+    if s["power_estimated_h"]:
+        text += f"; {s['power_estimated_h']} h with no push acknowledged (the power the board ran on its own " \
+                "is an estimate)"
+    if s["missed_h"]:
+        text += f"; {s['missed_h']} hours missed (cost unknown)"
     return text
 
 
@@ -403,6 +475,8 @@ def write_report(log_path, target, now=None):
         events = log.events()
         meta = log.meta()
         result = mpc_result_from_log(log)
+        costs = log.cost_summary()
+        adaptations = log.adaptations()
 
     wb = Workbook()
     ws = wb.active
@@ -423,13 +497,13 @@ def write_report(log_path, target, now=None):
         ("Hours missed (service not running; cost and discomfort unknown)", missed, "h"),
         ("Hours with the plan acknowledged by the board", len(acked), "h"),
         ("Events (failures and notices)", len(events), ""),
-        ("Cost so far, hours run (Σ price used × power of the level sent)", cost, "$"),
-        ("Cost at settled RT prices, hours run (Σ RT × power of the level sent)",
-         float(sum((r["rt_settled_per_mwh"] if r["rt_settled_per_mwh"] is not None else r["price_used_per_mwh"] or 0)
-                   * (r["power_sent_kw"] or 0.0) / 1000.0 for r in steps)), "$"),
+        ("Cost so far, hours run (Σ price used × power of the level sent, else of the estimate)", cost, "$"),
+        ("Cost at settled RT prices, hours settled", costs["settled"], "$"),
+        ("Hours settled at RT", costs["settled_h"], "h"),
+        ("Estimate at the price used, hours not settled yet", costs["estimate"], "$"),
         ("Discomfort so far, hours run (estimate)", float(sum(r["discomfort_hour_f_h"] or 0.0 for r in steps)),
          "°F·h"),
-        ("In short", so_far_text(cost, len(steps), missed), ""),
+        ("In short", headline_text(costs), ""),
         ("First hour", rows[0]["hour_local"], ""),
         ("Last hour", rows[-1]["hour_local"], ""),
         ("Report written", (now or dt.datetime.now()).strftime("%Y-%m-%d %H:%M:%S"), "local time"),
@@ -470,8 +544,20 @@ def write_report(log_path, target, now=None):
     es.column_dimensions["B"].width = 26
     es.column_dimensions["D"].width = 100
 
+    if adaptations:
+        ad = wb.create_sheet("Adaptation")
+        cols = [c for c in ADAPT_TABLE_COLUMNS]
+        ad.append(["Online adaptation: every check of the model (docs/model.md, Adaptation)"])
+        ad.append(cols)
+        for c in ad[2]:
+            c.font = bold
+        for a in adaptations:
+            ad.append([_plain(a[c]) if c != "accepted" else bool(a[c]) for c in cols])
+        ad.column_dimensions["A"].width = 26
+        ad.column_dimensions["C"].width = 44
+
     store = OpenpyxlStore(wb, Path(target).name)
     write_mpc_sheets(store, result, (now or dt.datetime.now()).strftime("%Y-%m-%d %H:%M:%S"))
     save_workbook(wb, target)
     return {"hours": len(rows), "events": len(events), "cost_so_far_usd": cost, "hours_run": len(steps),
-            "hours_missed": missed, "so_far": so_far_text(cost, len(steps), missed)}
+            "hours_missed": missed, "so_far": headline_text(costs)}

@@ -75,15 +75,26 @@ def test_local_file_once_and_missed_hours(tmp, run_cli):
     assert all(r["cost_hour_usd"] is None and r["discomfort_hour_f_h"] is None for r in logged[2:5])
     run_cost = sum(r["cost_hour_usd"] for r in logged if r["kind"] == "step")
     assert run_cost > 0 and logged[-1]["cost_so_far_usd"] == pytest.approx(run_cost)
-    assert f"cost so far ${run_cost:.4f} over 3 hours run; 3 hours missed (cost unknown)" in out
+    # The headline (issue #14 item 10): settled at RT where the RT price is known (06:00 and 07:00,
+    # settled by the 11:00 step), the hour just run labelled as an estimate at the price used.
+    steps = [r for r in logged if r["kind"] == "step"]
+    settled = sum(r["rt_settled_per_mwh"] * r["power_sent_kw"] / 1000 for r in steps[:2])
+    assert [r["cost_settled_usd"] is not None for r in steps] == [True, True, False]
+    assert settled == pytest.approx(sum(r["cost_settled_usd"] for r in steps[:2]))
+    estimate = steps[2]["cost_hour_usd"]
+    headline = (f"cost so far ${settled + estimate:.4f} over 3 hours run: ${settled:.4f} settled at RT (2 h) + "
+                f"${estimate:.4f} estimated at the price used (1 h not settled yet); 3 hours missed (cost unknown)")
+    assert headline in out
     code, out, err = run_cli("run-report", tmp / "run.sqlite", "-o", tmp / "report.xlsx")
     assert code == 0, err
-    assert out.strip().endswith(f"cost so far ${run_cost:.4f} over 3 hours run; 3 hours missed (cost unknown)")
+    assert out.strip().endswith(headline)
     ws = openpyxl.load_workbook(tmp / "report.xlsx")["Run"]
-    summary = {ws.cell(i, 1).value: ws.cell(i, 2).value for i in range(3, 20) if ws.cell(i, 1).value}
+    summary = {ws.cell(i, 1).value: ws.cell(i, 2).value for i in range(3, 24) if ws.cell(i, 1).value}
     assert summary["Hours missed (service not running; cost and discomfort unknown)"] == 3
-    assert summary["Cost so far, hours run (Σ price used × power of the level sent)"] == pytest.approx(run_cost)
-    assert summary["In short"] == f"cost so far ${run_cost:.4f} over 3 hours run; 3 hours missed (cost unknown)"
+    assert summary["Cost so far, hours run (Σ price used × power of the level sent, else of the estimate)"] == \
+        pytest.approx(run_cost)
+    assert summary["Cost at settled RT prices, hours settled"] == pytest.approx(settled)
+    assert summary["In short"] == headline
     header = next(i for i in range(1, 40) if ws.cell(i, 1).value == "Hour start (UTC)")
     cost_col = next(j for j in range(1, 40) if ws.cell(header, j).value == "Cost of the hour ($)")
     assert [ws.cell(header + 1 + k, cost_col).value is None for k in range(6)] == [False, False, True, True, True,

@@ -95,12 +95,21 @@ def expected_hours():
 
 
 def check_accounting(log_rows, rt):
-    """Realised cost == Σ price × power of the level actually sent; prices are what was published."""
+    """Realised cost == Σ price × power of the level actually sent, and for an hour whose push was
+    not acknowledged the power the board ran on its own (estimated: never $0, issue #14 item 10);
+    prices are what was published. Once settled, the hour's cost at RT is kept beside it."""
     total = 0.0
     for r in log_rows:
         if r["level_sent"] is not None:
             total += r["price_used_per_mwh"] * r["level_sent"] * P_MAX_KW / 20 / 1000
+        elif r["kind"] == "step":
+            assert r["power_sent_kw"] is None and r["cost_hour_usd"] == pytest.approx(
+                r["price_used_per_mwh"] * r["power_est_kw"] / 1000)
+            total += r["price_used_per_mwh"] * r["power_est_kw"] / 1000
         assert r["cost_so_far_usd"] == pytest.approx(total, abs=1e-9)
+        if r["kind"] == "step" and r["rt_settled_per_mwh"] is not None:
+            power = r["power_sent_kw"] if r["power_sent_kw"] is not None else r["power_est_kw"]
+            assert r["cost_settled_usd"] == pytest.approx(r["rt_settled_per_mwh"] * power / 1000)
         h = local_hour(r)
         if r["kind"] == "step" and r["price_source"] == "RT just cleared":
             # the RT price of the hour that ended just before (never a later one)

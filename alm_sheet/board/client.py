@@ -249,6 +249,14 @@ class BoardClient:
             raise InputError(f"link timeout {minutes} min is outside 1..255", where="--timeout-min")
         self.transact(P.CMD_SET_TIMEOUT, bytes([minutes]))
 
+    def read_room(self, code=1234, now=None) -> P.Status:
+        """Log in, sync the clock to ``now`` and read the status: its ``room_temp_f`` is the
+        sensor's reading at that time (None when the board reports no room temperature). The
+        clock sync makes a simulated board (``board-sim --room``) advance its room to ``now``."""
+        self.login(code)
+        self.sync_time(now or _dt.datetime.now())
+        return self.status()
+
     def push_schedule(self, levels, start_hour=None, code=1234, now=None, activate=True, attempts=3):
         """Log in, sync the clock, load ``levels`` from ``start_hour``, read them back,
         compare, and (``activate``) switch to optimized mode. Returns the final Status.

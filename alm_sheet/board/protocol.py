@@ -7,7 +7,7 @@ Replies echo SEQ; TYPE is ``cmd | 0x80`` (ACK) or ``cmd | 0xC0`` (NAK, payload =
 
 import binascii
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Optional
 
 SYNC = b"\xa5\x5a"
 MAX_HOURS = 48
@@ -78,7 +78,18 @@ MODES = {MODE_DEFAULT: "default", MODE_OPTIMIZED: "optimized"}
 WHY = {0: "none", 1: "power-on", 2: "schedule-end", 3: "link-timeout", 4: "command"}
 
 STATUS_LEN = 20
+# Optional room-temperature extension of the STATUS reply (bytes 20..22, after the 20 bytes
+# above; a board without a sensor sends 20 bytes, or ROOM_NONE): int16 big-endian in 0.01 °F,
+# then the reading's age in minutes (255: 255 or more). Older clients ignore the extra bytes.
+STATUS_ROOM_LEN = STATUS_LEN + 3
+ROOM_NONE = -32768
 SEQUENCED = {CMD_LOGIN, CMD_LOGOUT, CMD_SET_CODE, CMD_LOAD, CMD_SET_LEVEL, CMD_SET_MODE, CMD_TIME, CMD_SET_TIMEOUT}
+
+
+def room_payload(temp_f: Optional[float], age_min: int = 0) -> bytes:
+    """The 3 bytes of the STATUS room extension (None: no reading)."""
+    raw = ROOM_NONE if temp_f is None else max(-32767, min(32767, int(round(temp_f * 100.0))))
+    return raw.to_bytes(2, "big", signed=True) + bytes([max(0, min(255, int(age_min)))])
 
 
 def crc16(data: bytes) -> int:
@@ -171,12 +182,19 @@ class Status:
     count: int
     last_seq: int
     link_errors: int
+    room_temp_f: Optional[float] = None  # the board's room sensor (None: no sensor or no reading)
+    room_age_min: Optional[int] = None  # minutes since that reading was taken
 
     @classmethod
     def from_payload(cls, p: bytes) -> "Status":
         if len(p) < STATUS_LEN:
             raise ValueError(f"status reply has {len(p)} bytes, expected {STATUS_LEN}")
         flags = p[5]
+        room_temp_f = room_age_min = None
+        if len(p) >= STATUS_ROOM_LEN:
+            raw = int.from_bytes(p[20:22], "big", signed=True)
+            if raw != ROOM_NONE:
+                room_temp_f, room_age_min = raw / 100.0, p[22]
         return cls(
             protocol=p[0],
             firmware=f"{p[1]}.{p[2]}",
@@ -199,6 +217,8 @@ class Status:
             count=p[16],
             last_seq=p[17],
             link_errors=(p[18] << 8) | p[19],
+            room_temp_f=room_temp_f,
+            room_age_min=room_age_min,
         )
 
     def leds(self) -> str:
@@ -216,4 +236,5 @@ class Status:
             f"relay: {'on (board drives the AC)' if self.mode == 'optimized' else 'off (AC on its own thermostat)'}",
             f"login: {'yes' if self.logged_in else 'no'}{', locked out' if self.locked_out else ''}",
             f"link timeout: {self.timeout_min} min; link errors: {self.link_errors}; last error: {self.last_error}",
-        ]
+        ] + ([f"room: {self.room_temp_f:.2f} °F ({self.room_age_min} min old)"] if self.room_temp_f is not None
+             else [])

@@ -75,6 +75,21 @@ def register(subparsers):
                         "(default 10,30,90)")
     p.add_argument("--board-timeout", type=float, default=0.3, help="seconds to wait for each board reply")
     p.add_argument("--board-retries", type=int, default=4, help="resends of a frame without reply")
+    p.add_argument("--room-temp", metavar="FILE|CMD",
+                   help="measured room temperature each hour: a tidy CSV a logger appends to (timestamp,temp_f; "
+                        "the newest reading is used) or a command that prints °F (default: the board's sensor "
+                        "when its status reports one, else the model's prediction)")
+    p.add_argument("--room-max-age", type=float, default=30.0, metavar="MIN",
+                   help="readings older than this many minutes are not used (default 30)")
+    p.add_argument("--no-board-room", action="store_true",
+                   help="do not read the board's room sensor (the model's prediction, or --room-temp)")
+    p.add_argument("--adapt", action="store_true",
+                   help="re-estimate the room model online from the measured hours (recursive least squares; "
+                        "every check in the log's adaptation table)")
+    p.add_argument("--adapt-forgetting", type=float, default=0.99, metavar="LAMBDA",
+                   help="forgetting factor of the adaptation (default 0.99: a memory of about 100 h)")
+    p.add_argument("--adapt-min-hours", type=int, default=48,
+                   help="measured hours before the first model update (default 48)")
     p.set_defaults(func=cmd_run)
 
     p = subparsers.add_parser("run-report", help="write the run log as a workbook with the MPC sheet's charts")
@@ -232,10 +247,22 @@ def cmd_run(args):
     def say(line):
         print(line, flush=True)
 
+    room = None
+    if args.room_temp:
+        from ..service.inputs import room_source
+
+        room = room_source(args.room_temp)
+    if not args.room_max_age > 0:
+        raise InputError(f"--room-max-age must be > 0 minutes, got {args.room_max_age:g}", where="--room-max-age")
+    if not 0 < args.adapt_forgetting <= 1 or args.adapt_min_hours < 1:
+        raise InputError("--adapt-forgetting must be in (0, 1] and --adapt-min-hours at least 1",
+                         where="--adapt-forgetting")
     cfg = RunConfig(settings=settings, prices=prices, outdoor=outdoor, port=args.port,
                     log_path=log_path, code=_code(args.code), horizon_h=args.horizon, solver=args.solver,
                     board_timeout_s=args.board_timeout, board_retries=args.board_retries, backoff_s=args.backoff,
-                    say=say)
+                    say=say, room_temp=room, room_from_board=not args.no_board_room,
+                    room_max_age_s=args.room_max_age * 60.0, adapt=args.adapt,
+                    adapt_forgetting=args.adapt_forgetting, adapt_min_hours=args.adapt_min_hours)
     stop = threading.Event()
     received = []
     with _stop_on_signals(stop, lambda line: print(line, file=sys.stderr, flush=True), received):

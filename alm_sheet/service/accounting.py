@@ -7,16 +7,21 @@ import datetime as dt
 from typing import Optional
 
 from ..levels import level_to_power_kw
-from ..runlog import RunLog, so_far_text
+from ..runlog import RunLog, headline_text, so_far_text
 from ..settings import Settings
 from ..thermal import next_temperature_f, power_to_reach_kw
 from .clock import HOUR, UTC, day_position
 from .config import RunConfig
 
 
-def _thermostat_power(settings: Settings, temp_f, t_out_f):
-    """What the AC's own thermostat runs for one hour (the board's fail-safe)."""
-    want = power_to_reach_kw(temp_f, settings.t_set_f, t_out_f, settings.epsilon, settings.gamma_f_per_kw)
+def _thermostat_power(settings: Settings, temp_f, t_out_f, model=None):
+    """What the AC's own thermostat runs for one hour (the board's fail-safe); ``model`` (a
+    ThermalModel, default the settings') is the room the thermostat acts on."""
+    if model is None:
+        want = power_to_reach_kw(temp_f, settings.t_set_f, t_out_f, settings.epsilon, settings.gamma_f_per_kw)
+    else:
+        want = power_to_reach_kw(temp_f, settings.t_set_f, t_out_f, model.epsilon, model.gamma_f_per_kw,
+                                 model.outdoor_coupling, model.heat_gain_f)
     return float(min(max(want, settings.p_min_kw), settings.p_max_kw))
 
 
@@ -43,8 +48,9 @@ def _state(cfg: RunConfig, log: RunLog):
             float(last["discomfort_so_far_f_h"] or 0.0), last)
 
 
-def _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events):
-    """(power estimate kW, basis, temp at end)."""
+def _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events, model=None):
+    """(power estimate kW, basis, temp at end); ``model`` (ThermalModel) predicts the room, default
+    the settings' ε and γ."""
     s = cfg.settings
     if level_sent is not None:
         p, basis = float(level_to_power_kw(level_sent, s.p_max_kw)), "level sent"
@@ -53,13 +59,17 @@ def _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events):
         if lvl is not None:
             p, basis = float(level_to_power_kw(lvl, s.p_max_kw)), f"board on its last plan (level {lvl})"
         else:
-            p, basis = _thermostat_power(s, temp0, t_out), "thermostat (board in its fail-safe)"
-    return p, basis, float(next_temperature_f(temp0, t_out, p, s.epsilon, s.gamma_f_per_kw))
+            p, basis = _thermostat_power(s, temp0, t_out, model), "thermostat (board in its fail-safe)"
+    if model is None:
+        return p, basis, float(next_temperature_f(temp0, t_out, p, s.epsilon, s.gamma_f_per_kw))
+    return p, basis, float(next_temperature_f(temp0, t_out, p, model.epsilon, model.gamma_f_per_kw,
+                                              model.outdoor_coupling, model.heat_gain_f))
 
 
 def format_row(row: dict, tz=None, counts=None) -> str:
     """One readable log line per hour (on a DST change day, which hour of how many);
-    ``counts`` = (hours run, hours missed) so far, for the cost total."""
+    ``counts`` = :meth:`RunLog.cost_summary` (the headline: settled cost and the estimate), or
+    (hours run, hours missed) for the older total at the price used."""
     local = dt.datetime.fromisoformat(row["hour_local"])
     price = row["price_used_per_mwh"]
     when = local.isoformat(" ", "minutes")
@@ -77,9 +87,16 @@ def format_row(row: dict, tz=None, counts=None) -> str:
                      if levels else "no plan")
         parts.append(f"sent level {row['level_sent']} (board {row['board_mode']})" if row["level_sent"] is not None
                      else f"not sent ({row['board_ack']})")
-    parts.append(f"room {row['temp_end_f']:.2f} °F")
-    parts.append(so_far_text(row["cost_so_far_usd"], *counts) if counts is not None
-                 else f"cost so far ${row['cost_so_far_usd']:.4f}")
+    source = row.get("room_temp_source")
+    if row.get("room_temp_measured_f") is not None:
+        parts.append(f"room {row['room_temp_measured_f']:.2f} °F measured ({source}) -> {row['temp_end_f']:.2f} °F")
+    else:
+        parts.append(f"room {row['temp_end_f']:.2f} °F")
+    if isinstance(counts, dict):
+        parts.append(headline_text(counts))
+    else:
+        parts.append(so_far_text(row["cost_so_far_usd"], *counts) if counts is not None
+                     else f"cost so far ${row['cost_so_far_usd']:.4f}")
     parts.append(f"discomfort {row['discomfort_so_far_f_h']:.2f} °F·h")
     line = "  ".join(parts)
     if row.get("events"):

@@ -27,6 +27,16 @@ class RunConfig:
     backoff_s: tuple = (10.0, 30.0, 90.0)  # waits between push attempts within one hour (clock seconds)
     board_client: Callable = None  # BoardClient-like factory (port) -> context manager
     say: Callable[[str], None] = print
+    # State feedback (alm_sheet.service.feedback): a FileRoomTemp/CommandRoomTemp, else the
+    # board's sensor when it reports one; readings older than room_max_age_s are not used.
+    room_temp: object = None
+    room_from_board: bool = True
+    room_max_age_s: float = 1800.0
+    # Online adaptation of the model (recursive least squares, alm_sheet.identification.online).
+    adapt: bool = False
+    adapt_forgetting: float = 0.99
+    adapt_min_hours: int = 48
+    adapt_window_h: int = 48
 
     @property
     def tz(self):

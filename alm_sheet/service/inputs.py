@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import bisect
 import datetime as dt
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
@@ -191,3 +192,138 @@ class Outdoor:
             return self.profile_hod[local.hour]
         values = list(self.profile_hod.values()) or list(self.profile.values())
         return float(np.mean(values))
+
+
+# ------------------------------------------------------------------------------- room temperature
+
+ROOM_PLAUSIBLE_F = (40.0, 110.0)  # a reading outside is a broken or unplugged sensor, not a room
+ROOM_COLUMNS = ("temp_f", "t_in_f", "room_temp_f")  # accepted names of the reading's column
+
+
+@dataclass(frozen=True)
+class RoomReading:
+    """A room temperature reading: °F, when it was taken (aware UTC), where it came from."""
+
+    temp_f: float
+    taken: dt.datetime
+    source: str  # "board", "file" or "command"
+
+
+class RoomReadError(Exception):
+    """The source gave no usable reading (the message says why); the model's prediction is used."""
+
+
+class FileRoomTemp:
+    """Readings from a tidy CSV that a logger appends to: ``timestamp`` (ISO 8601 with offset)
+    and ``temp_f`` (or ``t_in_f``). The newest reading at or before ``now`` is used; rows with an
+    empty reading are skipped (a sensor that dropped out), unreadable rows are reported. The file
+    is parsed again only when it changed."""
+
+    source = "file"
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self._stamp = None
+        self._rows = []  # sorted (UTC time, °F)
+        self._bad = []  # line numbers that could not be read
+
+    def describe(self):
+        return str(self.path)
+
+    def _load(self):
+        import csv
+
+        try:
+            st = self.path.stat()
+        except OSError as exc:
+            raise RoomReadError(f"{self.path}: {exc.strerror or exc}") from None
+        stamp = (st.st_mtime_ns, st.st_size, st.st_ino)
+        if stamp == self._stamp:
+            return
+        rows, bad = [], []
+        with open(self.path, newline="", encoding="utf-8-sig") as fh:
+            reader = csv.DictReader(fh)
+            column = next((c for c in ROOM_COLUMNS if c in (reader.fieldnames or ())), None)
+            if "timestamp" not in (reader.fieldnames or ()) or column is None:
+                raise RoomReadError(f"{self.path}:1: needs the columns timestamp and temp_f")
+            for line, row in enumerate(reader, start=2):
+                text = (row.get(column) or "").strip()
+                if not text:
+                    continue  # no reading this time
+                try:
+                    when = dt.datetime.fromisoformat((row.get("timestamp") or "").strip().replace("Z", "+00:00"))
+                    if when.tzinfo is None:
+                        raise ValueError("no UTC offset")
+                    rows.append((when.astimezone(dt.timezone.utc), float(text)))
+                except ValueError:
+                    bad.append(line)  # e.g. a line half-written by the logger
+        rows.sort()
+        self._rows, self._bad, self._stamp = rows, bad, stamp
+
+    def read(self, now: dt.datetime) -> RoomReading:
+        self._load()
+        now = now.astimezone(dt.timezone.utc)
+        i = bisect.bisect_right(self._rows, (now, float("inf")))
+        if i == 0:
+            raise RoomReadError(f"{self.path}: no reading at or before {now:%Y-%m-%d %H:%M} UTC")
+        when, temp = self._rows[i - 1]
+        return RoomReading(temp, when, self.source)
+
+
+class CommandRoomTemp:
+    """Run a command that prints the room temperature in °F (its first word); taken now."""
+
+    source = "command"
+    TIMEOUT_S = 10.0
+
+    def __init__(self, command: str):
+        import shlex
+
+        self.command = command
+        self.argv = shlex.split(command)
+
+    def describe(self):
+        return self.command
+
+    def read(self, now: dt.datetime) -> RoomReading:
+        import subprocess
+
+        try:
+            proc = subprocess.run(self.argv, capture_output=True, text=True, timeout=self.TIMEOUT_S)
+        except FileNotFoundError:
+            raise RoomReadError(f"command not found: {self.argv[0]}") from None
+        except subprocess.TimeoutExpired:
+            raise RoomReadError(f"{self.argv[0]} did not answer within {self.TIMEOUT_S:g} s") from None
+        if proc.returncode != 0:
+            last = (proc.stderr.strip().splitlines() or [""])[-1]
+            raise RoomReadError(f"{self.argv[0]} exited with {proc.returncode}" + (f": {last}" if last else ""))
+        words = proc.stdout.split()
+        try:
+            temp = float(words[0])
+        except (IndexError, ValueError):
+            raise RoomReadError(f"{self.argv[0]} printed {proc.stdout.strip()[:40]!r}, not a temperature in °F") \
+                from None
+        return RoomReading(temp, now.astimezone(dt.timezone.utc), self.source)
+
+
+def room_source(text: str):
+    """``--room-temp FILE|CMD``: an existing file or a name ending in .csv is a file; anything
+    else is a command (split like a shell line, run without a shell)."""
+    path = Path(text)
+    if path.suffix.lower() == ".csv" or path.is_file():
+        return FileRoomTemp(path)
+    return CommandRoomTemp(text)
+
+
+def check_reading(reading: RoomReading, now: dt.datetime, max_age_s: float):
+    """Why ``reading`` cannot be used at ``now`` (stale, from the future, implausible), or None."""
+    age_s = (now.astimezone(dt.timezone.utc) - reading.taken).total_seconds()
+    lo, hi = ROOM_PLAUSIBLE_F
+    if not lo <= reading.temp_f <= hi:
+        return f"implausible {reading.source} reading {reading.temp_f:g} °F (outside {lo:g}..{hi:g})"
+    if age_s > max_age_s:
+        return f"stale {reading.source} reading {reading.temp_f:.2f} °F ({age_s / 60:.0f} min old, limit " \
+               f"{max_age_s / 60:.0f} min)"
+    if age_s < -300:  # clocks a few minutes apart are fine
+        return f"{reading.source} reading {reading.temp_f:.2f} °F is from {-age_s / 60:.0f} min in the future"
+    return None

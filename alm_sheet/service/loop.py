@@ -14,6 +14,8 @@ from ..thermal import discomfort_f_h
 from .accounting import _estimate, _state, format_row
 from .clock import HOUR, UTC, hour_floor, next_step
 from .config import RunConfig, RunSummary, StepFailure, StepOutcome
+from .feedback import adapt_step, load_adapter, read_room
+from ..identification.online import ThermalModel
 from .inputs import FilePrices
 from .window import build_window, solve_window
 
@@ -54,8 +56,9 @@ def push_levels(cfg: RunConfig, levels, hour: dt.datetime, clock, stop, events):
     return None, StepFailure(BoardError.exit_code, message)
 
 
-def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: threading.Event) -> StepOutcome:
-    """One hour: fetch → forecast → estimate → solve → push → log row."""
+def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: threading.Event,
+             adapter=None) -> StepOutcome:
+    """One hour: fetch → forecast → measure or estimate → (adapt) → solve → push → log row."""
     s = cfg.settings
     events = []
     # 1. prices
@@ -69,12 +72,16 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
         what = "price file unusable" if isinstance(cfg.prices, FilePrices) else "price download failed"
         events.append(("price", f"{what}: {exc}; using the prices fetched before and the last forecast"))
     da, rt = log.prices("DA"), log.prices("RT")
-    temp0, p_prev, cost0, disc0, last = _state(cfg, log)
+    temp_pred, p_prev, cost0, disc0, last = _state(cfg, log)
+    # 3. state: the measured room temperature when there is a usable reading, else the prediction
+    measured, room_source = read_room(cfg, hour, clock, events)
+    temp0 = measured if measured is not None else temp_pred
+    model = adapt_step(adapter, log, last, hour, measured, events, ThermalModel.from_settings(s))
     previous_plan = log.last_planned_row()
     last_acked = log.last_acked_row()
     # 2. forecast
     window = build_window(hour, cfg.horizon_h, da, rt, cfg.outdoor, previous_plan)
-    # 4. solve (3. the state estimate is temp0: the model's prediction from the last row)
+    # 4. solve
     plan_power = plan_levels = None
     objective = None
     plan_made = hour
@@ -83,7 +90,7 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
                                 "keeping the previous plan"))
         solved = None
     else:
-        solved = solve_window(cfg, window, temp0, p_prev, events)
+        solved = solve_window(cfg, window, temp0, p_prev, events, model)
     if solved is not None:
         plan_power, objective = solved
         plan_levels = [int(v) for v in power_to_level(plan_power, s.p_max_kw)]
@@ -108,7 +115,7 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
     level_sent = int(status.level) if status is not None else None
     # 6. accounting
     t_out = float(window.t_out[0])
-    p_est, basis, temp_end = _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events)
+    p_est, basis, temp_end = _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events, model)
     keep = plan_made != hour
     kept_prices = previous_plan["window_prices"][int((hour - plan_made) / HOUR):] if keep else None
     if window.price is not None:
@@ -120,8 +127,10 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
     if price_failed and price_source:
         price_source += " (cached)"
     power_sent = float(level_to_power_kw(level_sent, s.p_max_kw)) if level_sent is not None else None
-    cost_hour = float(hourly_cost(price_used, power_sent)) if (power_sent is not None and price_used is not None) \
-        else 0.0
+    # No push acknowledged: the AC ran what the board did on its own (p_est), not nothing.
+    power_cost = power_sent if power_sent is not None else p_est
+    cost_hour = float(hourly_cost(price_used, power_cost)) if price_used is not None else None
+    settled = rt.get(hour)
     disc = float(discomfort_f_h(temp_end, s.comfort_min_f, s.comfort_max_f))
     disc = 0.0 if disc < 1e-6 else disc
     row = {
@@ -148,7 +157,11 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
         "board_mode": status.mode if status is not None else None,
         "board_timeout_min": int(status.timeout_min) if status is not None else None,
         "cost_hour_usd": cost_hour,
-        "cost_so_far_usd": cost0 + cost_hour,
+        "cost_so_far_usd": cost0 + (cost_hour or 0.0),
+        "cost_settled_usd": float(hourly_cost(settled, power_cost)) if settled is not None else None,
+        "room_temp_measured_f": measured,
+        "room_temp_predicted_f": temp_pred,
+        "room_temp_source": room_source,
         "discomfort_hour_f_h": disc,
         "discomfort_so_far_f_h": disc0 + disc,
         "events": "; ".join(f"{k}: {m}" for k, m in events) or None,
@@ -162,13 +175,14 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
     return StepOutcome(row, events, failure)
 
 
-def missed_row(cfg: RunConfig, log: RunLog, hour: dt.datetime) -> StepOutcome:
+def missed_row(cfg: RunConfig, log: RunLog, hour: dt.datetime, adapter=None) -> StepOutcome:
     """A row for an hour the service was not running: what the board did on its own. Its cost
     and discomfort are unknown (NULL): nothing says what the AC really drew."""
     temp0, _, cost0, disc0, _ = _state(cfg, log)
     last_acked = log.last_acked_row()
     t_out = cfg.outdoor.at(hour)
-    p_est, basis, temp_end = _estimate(cfg, hour, temp0, t_out, None, last_acked, [])
+    model = adapter.model if adapter is not None else None
+    p_est, basis, temp_end = _estimate(cfg, hour, temp0, t_out, None, last_acked, [], model)
     da = log.prices("DA")
     rt = log.prices("RT")
     message = f"the service was not running at this hour; estimate: {basis}"
@@ -180,6 +194,7 @@ def missed_row(cfg: RunConfig, log: RunLog, hour: dt.datetime) -> StepOutcome:
         # Unknown, not 0: the "so far" totals stay those of the hours run (they say how many were missed).
         "board_ack": "not run", "cost_hour_usd": None, "cost_so_far_usd": cost0, "discomfort_hour_f_h": None,
         "discomfort_so_far_f_h": disc0, "events": f"missed: {message} (cost and discomfort unknown)",
+        "room_temp_predicted_f": temp0, "room_temp_source": "model",
     }
     return StepOutcome(row, [("missed", message)])
 
@@ -216,6 +231,7 @@ def run(cfg: RunConfig, clock, until: Optional[dt.datetime] = None, once: bool =
         say(f"alm-sheet run: {cfg.prices.describe()} -> board {cfg.port}; log {cfg.log_path}"
             + (f" (resuming after {resumed.astimezone(cfg.tz):%Y-%m-%d %H:%M %Z})" if resumed else ""))
         log.add_event("start", f"service started ({clock.name} clock)", hour_floor(clock.now()))
+        adapter = load_adapter(cfg, log)
         reason = None
         while not stop.is_set():
             now = clock.now().astimezone(UTC)
@@ -235,14 +251,14 @@ def run(cfg: RunConfig, clock, until: Optional[dt.datetime] = None, once: bool =
             if last is not None and hour > last + HOUR:
                 gap = last + HOUR
                 while gap < hour:
-                    out = missed_row(cfg, log, gap)
+                    out = missed_row(cfg, log, gap, adapter)
                     if log.append(out.row, out.events):
-                        say(format_row(out.row, cfg.tz, log.counts()))
+                        say(format_row(out.row, cfg.tz, log.cost_summary()))
                         summary.hours += 1
                     gap += HOUR
-            out = run_step(cfg, log, hour, clock, stop)
+            out = run_step(cfg, log, hour, clock, stop, adapter)
             if log.append(out.row, out.events):
-                say(format_row(out.row, cfg.tz, log.counts()))
+                say(format_row(out.row, cfg.tz, log.cost_summary()))
                 summary.hours += 1
             summary.steps += 1
             summary.last_failure = out.failure

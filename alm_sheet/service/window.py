@@ -74,19 +74,26 @@ def build_window(hour, horizon_h, da: dict, rt: dict, outdoor: Outdoor, previous
     return Window(hours, price if ok else None, forecast, t_out, source, da.get(hour))
 
 
-def solve_window(cfg: RunConfig, window: Window, temp0, p_prev, events):
-    """(power_kw, objective) of the window, or None when solving failed (reported in events)."""
+def solve_window(cfg: RunConfig, window: Window, temp0, p_prev, events, model=None):
+    """(power_kw, objective) of the window, or None when solving failed (reported in events).
+    ``model`` (an adapted ThermalModel) replaces the settings' ε and γ; its β and g enter as the
+    driving temperature β·Tout + g in place of Tout."""
     s = cfg.settings
+    t_out = window.t_out
+    if model is not None:
+        from ..mpc import model_settings
+
+        s, t_out = model_settings(s, model), model.driving_f(window.t_out)
     cmin = np.full(len(window.hours), s.comfort_min_f)
     cmax = np.full(len(window.hours), s.comfort_max_f)
     try:
-        power, sol = solve_power(s, window.price, window.t_out, cmin, cmax, cfg.backend, temp0, p_prev)
+        power, sol = solve_power(s, window.price, t_out, cmin, cmax, cfg.backend, temp0, p_prev)
         return power, float(sol.objective)
     except InfeasibleError:
         events.append(("solver", f"the comfort zone cannot be kept from {temp0:.2f} °F (comfort_mode 'hard'); "
                                  "planned with the soft zone instead"))
         try:
-            power, sol = solve_power(s.with_values(comfort_mode="soft"), window.price, window.t_out, cmin, cmax,
+            power, sol = solve_power(s.with_values(comfort_mode="soft"), window.price, t_out, cmin, cmax,
                                      cfg.backend, temp0, p_prev)
             return power, float(sol.objective)
         except Exception as exc:  # noqa: BLE001 - any solver failure keeps the previous plan
