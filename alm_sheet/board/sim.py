@@ -66,13 +66,18 @@ class VirtualBoard:
             vb.lines  # state lines printed so far
     """
 
-    def __init__(self, code=None, speed=None, eeprom=None):
+    def __init__(self, code=None, speed=None, eeprom=None, room=None, room_tz=None, room_sensor_age_min=0):
         self.args = board_args(code, speed, eeprom)
         self.proc = None
         self.port = None
+        self.board_port = None  # the board's own pty (``port`` is the twin's when there is a room)
         self.lines = []
         self._reader = None
         self._changed = threading.Condition()
+        # board-sim --room: a RoomModel read as the board's sensor (alm_sheet.board.twin).
+        self.room = room
+        self._room_setup = (room_tz, room_sensor_age_min)
+        self.twin = None
 
     def start(self):
         self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -89,16 +94,27 @@ class VirtualBoard:
             said = said.removeprefix("alm-sheet: error: ")
             # Exit 2 is a refused argument (e.g. a bad --eeprom file): the user's to fix.
             raise (InputError if self.proc.returncode == 2 else BoardError)(f"virtual board did not start: {said}")
-        self.port = first
+        self.port = self.board_port = first
+        if self.room is not None:
+            from .twin import RoomTwin
+
+            tz, age = self._room_setup
+            self.twin = RoomTwin(first, self.room, tz, age, say=self._say).start()
+            self.port = self.twin.port
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
         return self
 
     def _read(self):
         for line in self.proc.stdout:
-            with self._changed:
-                self.lines.append(line.rstrip("\n"))
-                self._changed.notify_all()
+            if self.twin is not None:
+                self.twin.on_line(line)  # the room runs what the board runs
+            self._say(line.rstrip("\n"))
+
+    def _say(self, line):
+        with self._changed:
+            self.lines.append(line)
+            self._changed.notify_all()
 
     def wait_for(self, text, timeout=10.0):
         """Wait until a printed line contains ``text``; return it (None on timeout)."""
@@ -129,6 +145,8 @@ class VirtualBoard:
                 self.proc.wait()
         if self._reader:
             self._reader.join(2)
+        if self.twin is not None:
+            self.twin.stop()
         if self.proc and self.proc.stderr:
             self.proc.stderr.close()
 
@@ -137,6 +155,31 @@ class VirtualBoard:
 
     def __exit__(self, *exc):
         self.stop()
+
+
+def run_room_foreground(code=None, speed=None, eeprom=None, room=None, room_tz=None, room_sensor_age_min=0) -> int:
+    """``alm-sheet board-sim --room``: the board and its simulated room; prints the twin's pty,
+    then the board's state lines and the room's readings, until Ctrl-C / SIGTERM."""
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        with VirtualBoard(code, speed, eeprom, room=room, room_tz=room_tz, room_sensor_age_min=room_sensor_age_min) \
+                as vb:
+            print(vb.port, flush=True)
+            shown = 0
+            while not stop.is_set() and vb.proc.poll() is None:
+                with vb._changed:
+                    vb._changed.wait(0.2)
+                    new, shown = vb.lines[shown:], len(vb.lines)
+                for line in new:
+                    print(line, flush=True)
+            if vb.proc.poll() not in (None, 0):
+                print(f"alm-sheet: error: board-sim: the board process ended ({vb.proc.returncode})", file=sys.stderr)
+                return 1
+        return 0
+    finally:
+        for sig, h in previous.items():
+            signal.signal(sig, h)
 
 
 def run_foreground(code=None, speed=None, eeprom=None) -> int:

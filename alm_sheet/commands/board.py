@@ -249,9 +249,56 @@ def cmd_ports(args):
 
 
 def cmd_board_sim(args):
-    from ..board.sim import run_foreground
+    from ..board.sim import run_foreground, run_room_foreground
 
+    if args.room:
+        room, tz = room_from_args(args)
+        return run_room_foreground(code=args.code, speed=args.speed, eeprom=args.eeprom, room=room, room_tz=tz,
+                                   room_sensor_age_min=args.room_sensor_age)
     return run_foreground(code=args.code, speed=args.speed, eeprom=args.eeprom)
+
+
+def room_from_args(args):
+    """(RoomModel, time zone) of ``board-sim --room``; InputError on bad parameters."""
+    from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+
+    from ..board.room import RoomModel, RoomParams
+
+    try:
+        tz = ZoneInfo(args.room_tz)
+    except (ZoneInfoNotFoundError, ValueError):
+        raise InputError(f"unknown time zone {args.room_tz!r}", where="--room-tz") from None
+    if args.room_weather and args.room_t_out is not None:
+        raise InputError("give either --room-t-out or --room-weather, not both", where="--room-t-out")
+    if args.room_start:
+        try:
+            start = dt.datetime.fromisoformat(args.room_start)
+        except ValueError:
+            raise InputError(f"--room-start {args.room_start!r} is not an ISO 8601 date-time", where="--room-start") \
+                from None
+        start = start if start.tzinfo else start.replace(tzinfo=tz)
+    elif args.room_weather:
+        raise InputError("--room-weather needs --room-start (the date and hour the board's clock starts at)",
+                         where="--room-start")
+    else:
+        start = dt.datetime.now(tz).replace(minute=0, second=0, microsecond=0)
+    if args.room_weather:
+        from ..service.inputs import Outdoor
+        from ..weather import read_weather
+
+        outdoor = Outdoor(tz, weather=read_weather(args.room_weather, args.room_station))
+        t_out_at = outdoor.at
+    else:
+        t_out = 85.0 if args.room_t_out is None else float(args.room_t_out)
+        t_out_at = lambda hour: t_out  # noqa: E731 - a constant outdoor temperature
+    params = RoomParams(args.room_epsilon, args.room_gamma, args.room_outdoor_coupling, args.room_heat_gain,
+                        args.room_p_max, args.room_t_set)
+    try:
+        params.check()
+    except ValueError as exc:
+        raise InputError(str(exc), where="--room-epsilon/--room-gamma/--room-outdoor-coupling/--room-p-max") \
+            from None
+    return RoomModel(params, t_out_at, start, args.room_t_initial), tz
 
 
 def _link_options(p, login=True):
@@ -303,4 +350,23 @@ def register(subparsers):
     p.add_argument("--code", type=int, help="activation code to program into its EEPROM")
     p.add_argument("--speed", type=float, help="clock speed-up, e.g. 3600 = one board hour per second")
     p.add_argument("--eeprom", help="file that keeps the EEPROM between runs")
+    room = p.add_argument_group("simulated room (--room): a closed-loop twin, its temperature as the sensor reading")
+    room.add_argument("--room", action="store_true",
+                      help="simulate a room driven by the levels the board runs; STATUS reports it (room_temp_f)")
+    room.add_argument("--room-epsilon", type=float, default=0.8, help="true ε of the room (default 0.8)")
+    room.add_argument("--room-gamma", type=float, default=-1.5, help="true γ, °F/kW (default -1.5)")
+    room.add_argument("--room-outdoor-coupling", type=float, default=1.0, help="true β (default 1)")
+    room.add_argument("--room-heat-gain", type=float, default=0.0, help="true g, °F (default 0)")
+    room.add_argument("--room-p-max", type=float, default=20.0, help="the unit's Pmax, kW (level 20; default 20)")
+    room.add_argument("--room-t-set", type=float, default=72.0,
+                      help="the AC thermostat's set point when the board hands it back (default 72 °F)")
+    room.add_argument("--room-t-initial", type=float, default=74.0, help="room temperature at the start (default 74 °F)")
+    room.add_argument("--room-weather", metavar="FILE.csv", help="tidy weather CSV (timestamp,station,temp_F)")
+    room.add_argument("--room-station", help="station in --room-weather")
+    room.add_argument("--room-t-out", type=float, help="constant outdoor temperature, °F (default 85)")
+    room.add_argument("--room-start", help="date-time the board's clock starts at, ISO 8601 (local without offset)")
+    room.add_argument("--room-tz", default="America/Chicago", help="time zone of the board's clock (default "
+                                                                  "America/Chicago)")
+    room.add_argument("--room-sensor-age", type=int, default=0, metavar="MIN",
+                      help="age the sensor reports for its readings, minutes (default 0; to try stale readings)")
     p.set_defaults(func=cmd_board_sim)

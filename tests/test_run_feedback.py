@@ -1,0 +1,158 @@
+"""State feedback and online adaptation in `alm-sheet run` on the virtual board (host firmware
+build on a real pty): the board's room sensor of the closed-loop twin (`board-sim --room`),
+stale and missing readings, `--room-temp FILE|CMD`, and `run --adapt` learning the true γ."""
+
+import datetime as dt
+import sys
+from zoneinfo import ZoneInfo
+
+import pytest
+
+from alm_sheet.board.client import BoardClient
+from alm_sheet.board.room import RoomModel, RoomParams
+from alm_sheet.board.sim import VirtualBoard
+from alm_sheet.runlog import RunLog
+from alm_sheet.service.inputs import Outdoor
+from alm_sheet.thermal import next_temperature_f
+from alm_sheet.weather import read_weather
+from test_run_inputs import ROOT, args, tmp  # noqa: F401 - the tmp fixture: settings and a price file
+
+TZ = ZoneInfo("America/Chicago")
+WEATHER = ROOT / "samples" / "weather" / "ercot_houston_dallas_temperature_hourly_2020-2024_JunSep_plus_winter_events.csv"
+P_MAX_KW = 20.0
+
+
+def kiah():
+    return Outdoor(TZ, weather=read_weather(WEATHER, "KIAH"))
+
+
+def twin_room(gamma=-1.1, start="2023-08-15T06:00", t_initial=74.0):
+    outdoor = kiah()
+    return RoomModel(RoomParams(0.8, gamma, p_max_kw=P_MAX_KW), outdoor.at,
+                     dt.datetime.fromisoformat(start).replace(tzinfo=TZ), t_initial)
+
+
+def log_rows(tmp):
+    with RunLog.open(tmp / "run.sqlite", lock=False) as log:
+        return log.rows(), log.events(), log.adaptations()
+
+
+def test_status_reply_carries_the_room_of_the_twin_and_old_boards_none():
+    with VirtualBoard(code=4321) as vb, BoardClient(vb.port) as board:
+        assert board.status().room_temp_f is None  # the firmware has no sensor: 20 bytes, as before
+    room = twin_room()
+    with VirtualBoard(code=4321, room=room, room_tz=TZ) as vb, BoardClient(vb.port) as board:
+        assert board.status().room_temp_f == pytest.approx(74.0)
+        board.push_schedule([10] * 24, code=4321, now=dt.datetime(2023, 8, 15, 6, 0, 0))
+        st = board.read_room(4321, dt.datetime(2023, 8, 15, 7, 0, 0))
+        # One hour at level 10 (10 kW) on the true plant (γ −1.1), KIAH's 06:00 temperature.
+        want = next_temperature_f(74.0, kiah().at(dt.datetime(2023, 8, 15, 6, tzinfo=TZ)), 10.0, 0.8, -1.1)
+        assert st.room_temp_f == pytest.approx(want, abs=0.006) and st.room_age_min == 0
+        assert f"room: {st.room_temp_f:.2f} °F (0 min old)" in st.lines()
+
+
+def test_closed_loop_twin_run_starts_each_hour_from_the_measured_room(tmp, run_cli):
+    with VirtualBoard(code=4321, room=twin_room(), room_tz=TZ) as vb:
+        code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--steps", "5",
+                                       "--weather", WEATHER, "--station", "KIAH"))
+    assert code == 0, err
+    rows, events, _ = log_rows(tmp)
+    assert [r["room_temp_source"] for r in rows] == ["board"] * 5
+    assert all(r["temp_start_f"] == r["room_temp_measured_f"] for r in rows)
+    for before, after in zip(rows, rows[1:]):
+        p = before["level_sent"] * P_MAX_KW / 20
+        # The room really ran the level the board acknowledged, on the true plant (γ −1.1) ...
+        assert after["room_temp_measured_f"] == pytest.approx(
+            next_temperature_f(before["room_temp_measured_f"], before["t_out_f"], p, 0.8, -1.1), abs=0.006)
+        # ... while the workbook's model (γ −1.5) predicted more cooling: both are kept side by side.
+        assert after["room_temp_predicted_f"] == pytest.approx(before["temp_end_f"])
+        assert after["room_temp_predicted_f"] == pytest.approx(
+            next_temperature_f(before["room_temp_measured_f"], before["t_out_f"], p, 0.8, -1.5))
+        if p > 0:
+            assert after["room_temp_predicted_f"] < after["room_temp_measured_f"] - 0.1
+    assert "measured (board)" in out
+    assert not [e for e in events if e["kind"] == "room"]
+
+
+def test_a_stale_board_reading_falls_back_to_the_model_and_says_so(tmp, run_cli):
+    with VirtualBoard(code=4321, room=twin_room(), room_tz=TZ, room_sensor_age_min=45) as vb:
+        code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--steps", "2", "--t-out", "90"))
+    assert code == 0, err
+    rows, events, _ = log_rows(tmp)
+    assert [r["room_temp_source"] for r in rows] == ["model", "model"]
+    assert all(r["room_temp_measured_f"] is None for r in rows)
+    assert rows[1]["temp_start_f"] == pytest.approx(rows[0]["temp_end_f"])  # the prediction carried on
+    room = [e["message"] for e in events if e["kind"] == "room"]
+    assert len(room) == 2 and room[0].startswith("stale board reading 74.00 °F (45 min old, limit 30 min)")
+
+
+def test_room_temp_file_fresh_missing_stale_implausible_on_the_virtual_board(tmp, run_cli):
+    readings = tmp / "room.csv"
+    readings.write_text("timestamp,temp_f\n"
+                        "2023-08-15T06:10:00-05:00,73.10\n"  # after 06:00: nothing yet at the first step
+                        "2023-08-15T06:55:00-05:00,73.40\n"  # fresh at 07:00
+                        "2023-08-15T08:58:00-05:00,150.0\n"  # 08:00: 06:55 is stale; 09:00: implausible
+                        "2023-08-15T09:50:00-05:00,74.60\n"
+                        "2023-08-15T09:55:00-05:00,not-a-number\n"  # a line half-written by the logger
+                        "2023-08-15T09:59:00-05:00,\n")  # a dropout: no reading
+    with VirtualBoard(code=4321) as vb:
+        code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--steps", "5", "--t-out", "90",
+                                       "--room-temp", readings))
+        assert code == 0, err
+        readings.unlink()  # the logger's file is gone
+        code, out2, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T11:00", "--once", "--t-out", "90",
+                                        "--room-temp", readings))
+        assert code == 0, err
+    rows, events, _ = log_rows(tmp)
+    got = [(r["hour_local"][11:16], r["room_temp_source"], r["room_temp_measured_f"]) for r in rows]
+    assert got == [("06:00", "model", None), ("07:00", "file", 73.4), ("08:00", "model", None),
+                   ("09:00", "model", None), ("10:00", "file", 74.6), ("11:00", "model", None)]
+    by_hour = {r["hour_local"][11:16]: r for r in rows}
+    assert by_hour["07:00"]["temp_start_f"] == 73.4 and by_hour["10:00"]["temp_start_f"] == 74.6
+    # The plan at 07:00 was solved from the measured room, not from the prediction.
+    assert by_hour["07:00"]["room_temp_predicted_f"] == pytest.approx(by_hour["06:00"]["temp_end_f"])
+    assert by_hour["07:00"]["room_temp_predicted_f"] != pytest.approx(73.4, abs=0.01)
+    room = {e["hour_utc"]: e["message"] for e in events if e["kind"] == "room"}
+    messages = [room[by_hour[h]["hour_utc"]] for h in ("06:00", "08:00", "09:00", "11:00")]
+    assert messages[0].startswith("no reading (") and "no reading at or before 2023-08-15 11:00 UTC" in messages[0]
+    assert messages[1].startswith("stale file reading 73.40 °F (65 min old, limit 30 min)")
+    assert messages[2].startswith("implausible file reading 150 °F (outside 40..110)")
+    assert messages[3].startswith("no reading (") and "room.csv" in messages[3]
+    assert all(m.endswith("the model's prediction is used") for m in messages)
+    assert len(room) == 4
+
+
+def test_room_temp_command(tmp, run_cli):
+    with VirtualBoard(code=4321) as vb:
+        code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--once", "--t-out", "90",
+                                       "--room-temp", f"{sys.executable} -c 'print(76.25)'"))
+        assert code == 0, err
+        code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T07:00", "--once", "--t-out", "90",
+                                       "--room-temp", f"{sys.executable} -c 'import sys; sys.exit(3)'"))
+        assert code == 0, err
+    rows, events, _ = log_rows(tmp)
+    assert [(r["room_temp_source"], r["room_temp_measured_f"]) for r in rows] == [("command", 76.25), ("model", None)]
+    assert [e["message"] for e in events if e["kind"] == "room"] == [
+        f"no reading ({sys.executable} exited with 3); the model's prediction is used"]
+
+
+def test_run_adapt_learns_the_true_gamma_on_the_twin(tmp, run_cli):
+    """The workbook says γ = −1.5; the twin's room has −1.1. After 12 measured hours the adapter
+    proposes models, accepts those that predict the recent hours better, and plans with them."""
+    with VirtualBoard(code=4321, room=twin_room(), room_tz=TZ) as vb:
+        code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--steps", "30",
+                                       "--weather", WEATHER, "--station", "KIAH", "--adapt", "--adapt-min-hours", "12"))
+    assert code == 0, err
+    rows, events, checks = log_rows(tmp)
+    assert checks and len(checks) == 30 - 1 - 12 + 1
+    accepted = [c for c in checks if c["accepted"]]
+    assert accepted, [c["reason"] for c in checks]
+    last = accepted[-1]
+    assert last["gamma_f_per_kw"] == pytest.approx(-1.1, abs=0.05) and last["epsilon"] == pytest.approx(0.8, abs=0.02)
+    assert last["rmse_candidate_f"] < last["rmse_current_f"]
+    assert any(e["kind"] == "adapt" and e["message"].startswith("new model ε") for e in events)
+    # After the update the prediction follows the room: the last hours are predicted within 0.05 °F.
+    tail = rows[-4:]
+    assert all(abs(r["room_temp_predicted_f"] - r["room_temp_measured_f"]) < 0.05 for r in tail)
+    first = [r for r in rows[1:8]]
+    assert max(abs(r["room_temp_predicted_f"] - r["room_temp_measured_f"]) for r in first) > 0.3
