@@ -6,9 +6,13 @@ Every hour t:
    the real-time price (the only certain one), later hours use the day-ahead prices that are
    published at hour t, and hours whose day-ahead price is not yet published use the
    **forecast "same hour of the last known day"** (the DA price 24·m hours earlier, the
-   smallest m that lands on a published hour). Outdoor temperature and comfort bounds inside
-   the table are taken as known (a perfect weather forecast); beyond the end of the table they
-   repeat the last day the same way. In ``fixed`` mode the window is always H hours long; in
+   smallest m that lands on a published hour). Outdoor temperature comes from
+   ``options.forecast`` (:mod:`alm_sheet.forecast`: perfect — the default here —, persistence
+   or issued forecasts); comfort bounds inside the table are taken as known; beyond the end of
+   the table they repeat the last day the same way. The controller sees the room with
+   ``options.measurement_noise_f`` noise; with ``options.adapt`` a second loop re-estimates its
+   model online (strategy ``mpc_adapt``), and a plant that differs from the model adds the loop
+   that knows it (``mpc_true``). In ``fixed`` mode the window is always H hours long; in
    ``shrink`` mode it ends with the table (t..N−1), only when the user asks for it;
 2. solve the window LP (one formulation: :func:`alm_sheet.formulation.build_lp`);
 3. apply the first hour's power to the room. The room may follow a different ("true") ε/γ
