@@ -156,3 +156,52 @@ def test_run_adapt_learns_the_true_gamma_on_the_twin(tmp, run_cli):
     assert all(abs(r["room_temp_predicted_f"] - r["room_temp_measured_f"]) < 0.05 for r in tail)
     first = [r for r in rows[1:8]]
     assert max(abs(r["room_temp_predicted_f"] - r["room_temp_measured_f"]) for r in first) > 0.3
+
+
+def test_adapt_state_survives_run_once_from_a_timer(tmp, run_cli):
+    """`run --once` every hour (cron, systemd timer): the adapter's state lives in the log, so the
+    14th measured hour is its 13th observation, and re-running a logged hour feeds nothing twice."""
+    with VirtualBoard(code=4321, room=twin_room(), room_tz=TZ) as vb:
+        for k in range(16):
+            hour = dt.datetime(2023, 8, 15, 6) + dt.timedelta(hours=k)
+            code, out, err = run_cli(*args(tmp, vb.port, "--start", hour.isoformat(timespec="minutes"), "--once",
+                                           "--weather", WEATHER, "--station", "KIAH", "--adapt",
+                                           "--adapt-min-hours", "12"))
+            assert code == 0, err
+    rows, events, checks = log_rows(tmp)
+    assert len(rows) == 16 and [c["hours"] for c in checks] == [12, 13, 14, 15]
+    assert any(c["accepted"] for c in checks)
+    # The step of an hour re-run after a crash (its row never written) does not feed it twice.
+    from alm_sheet.identification.online import ThermalModel
+    from alm_sheet.service.config import RunConfig
+    from alm_sheet.service.feedback import adapt_step, load_adapter
+
+    with RunLog.open(tmp / "run.sqlite") as log:
+        cfg = RunConfig(settings=log.settings(), prices=None, outdoor=None, port="", log_path=tmp / "run.sqlite",
+                        adapt=True, adapt_min_hours=12)
+        adapter = load_adapter(cfg, log)
+        assert adapter.n == 15
+        last, hour = rows[-1], dt.datetime.fromisoformat(rows[-1]["hour_utc"]) + dt.timedelta(hours=1)
+        initial = ThermalModel.from_settings(cfg.settings)
+        for _ in range(2):
+            adapt_step(adapter, log, last, hour, 75.0, [], initial)
+        assert adapter.n == 16 and load_adapter(cfg, log).n == 16
+
+
+def test_a_log_of_the_previous_version_gets_the_new_columns(tmp_path):
+    import sqlite3
+
+    from alm_sheet.runlog import ADDED_COLUMNS, STEP_COLUMNS
+
+    path = tmp_path / "old.sqlite"
+    old = [c for c in STEP_COLUMNS if c[0] not in ADDED_COLUMNS]
+    with sqlite3.connect(path) as conn:
+        conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        conn.execute("INSERT INTO meta VALUES ('schema', '1')")
+        conn.execute("CREATE TABLE steps (" + ", ".join(f"{n} {k}" for n, k, _, _ in old) + ")")
+        conn.execute("INSERT INTO steps (hour_utc, hour_local, kind, logged_at, cost_hour_usd) VALUES "
+                     "('2023-08-15T11:00:00+00:00', '2023-08-15T06:00:00-05:00', 'step', 'x', 0.5)")
+    with RunLog.open(path) as log:
+        row = log.last_row()
+        assert row["cost_hour_usd"] == 0.5 and row["room_temp_source"] is None
+        assert log.cost_summary()["estimate"] == 0.5 and log.adaptations() == []
