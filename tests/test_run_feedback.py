@@ -205,3 +205,29 @@ def test_a_log_of_the_previous_version_gets_the_new_columns(tmp_path):
         row = log.last_row()
         assert row["cost_hour_usd"] == 0.5 and row["room_temp_source"] is None
         assert log.cost_summary()["estimate"] == 0.5 and log.adaptations() == []
+
+
+def test_board_sim_room_command_on_a_pty():
+    import signal
+    import subprocess
+
+    cmd = [sys.executable, "-m", "alm_sheet.cli", "board-sim", "--code", "4321", "--room", "--room-t-out", "95",
+           "--room-t-initial", "76", "--room-start", "2023-08-15T06:00"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        port = proc.stdout.readline().strip()
+        assert port.startswith("/dev/"), proc.stderr.read()
+        with BoardClient(port) as board:
+            assert board.status().room_temp_f == pytest.approx(76.0)
+            board.push_schedule([20] * 24, code=4321, now=dt.datetime(2023, 8, 15, 6, 0, 0))
+            st = board.read_room(4321, dt.datetime(2023, 8, 15, 7, 0, 0))
+        assert st.room_temp_f == pytest.approx(next_temperature_f(76.0, 95.0, 20.0, 0.8, -1.5), abs=0.006)
+        for line in proc.stdout:  # the room's readings are printed beside the board's state lines
+            if line.startswith("room 2023-08-15 07:00:00"):
+                assert f"{st.room_temp_f:.2f} °F; board level 20 relay on" in line
+                break
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(10) == 0
+    bad = subprocess.run(cmd[:6] + ["--room", "--room-gamma", "0.5"], capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode == 2 and "room gamma must be < 0" in bad.stderr
