@@ -36,6 +36,7 @@ import numpy as np
 from .errors import InputError
 
 FORECAST_KINDS = ("perfect", "persistence")
+MAX_ISSUE_AGE = dt.timedelta(days=3)  # an issue older than this at the window's start is not used
 UTC = dt.timezone.utc
 
 
@@ -94,17 +95,19 @@ class FileForecast:
         if i == 0:
             self.fallback_hours += len(out) - 1
             return out
+        oldest = start - MAX_ISSUE_AGE
         for k in range(1, len(out)):
             target = start + dt.timedelta(hours=k)
+            found = False
             for j in range(i - 1, -1, -1):  # the newest issue that covers the hour
+                if src.issues[j] < oldest:
+                    break  # issues older than that are not a forecast any more
                 value = src.by_issue[j].get(target)
                 if value is not None:
-                    out[k] = value
+                    out[k], found = value, True
                     self.issued_used.add(j)
                     break
-                if src.issues[j] < start - dt.timedelta(days=3):
-                    break  # older issues than 3 days are not a forecast any more
-            else:
+            if not found:
                 self.fallback_hours += 1
         return out
 

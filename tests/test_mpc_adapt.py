@@ -194,3 +194,16 @@ def test_run_backtest_library_default_is_the_old_perfect_forecast():
     _, result, rows = run_backtest([ERCOT], TEXAS, "HB_HOUSTON", "2023-08-01", 2, settings, MpcOptions(),
                                    progress=False)
     assert result.forecast_name == "perfect" and "mpc_adapt_cost_usd" not in rows[-1]
+
+
+def test_mpc_forecast_file_on_a_workbook_ignores_issues_older_than_three_days(tmp_path, capsys):
+    path = tmp_path / "fc.csv"
+    path.write_text("issued,timestamp,temp_f\n2023-08-10T00:00:00-05:00,2023-08-10T05:00:00-05:00,90\n")
+    week = SAMPLES / "ercot_houston_2023-08-10_week_da_rt.xlsx"
+    hot = SAMPLES / "ercot_houston_2023-08-15_hot.xlsx"  # 2023-08-15: the issue is 5 days old
+    for book, fallback in ((week, 168 * 23 - 5), (hot, 24 * 23)):
+        code = main(["mpc", str(book), "-o", str(tmp_path / "out.xlsx"), "--forecast", str(path)])
+        assert code == 0
+        # Windows starting 00:00..04:00 of the issue day see the 05:00 forecast (5 window hours).
+        assert f"note: outdoor forecast file: {fallback} window hour(s) had no issued forecast" in \
+            capsys.readouterr().out
