@@ -12,8 +12,9 @@ A reading that is missing, older than ``room_max_age_s``, from the future or out
 both, ``room_temp_measured_f`` and ``room_temp_predicted_f``, and ``room_temp_source`` says which
 one started the hour ("board", "file", "command" or "model").
 
-With ``--adapt`` two consecutive measured hours make one observation
-(T(k), Tout(k), P(k)) → T(k+1) of :class:`alm_sheet.identification.online.OnlineAdapter`; its
+With ``--adapt`` two consecutive measured hours whose power is known (the level acknowledged, or
+the board's last plan; not a fail-safe hour on the AC's thermostat, whose power is the model's
+own guess) make one observation (T(k), Tout(k), P(k)) → T(k+1) of :class:`alm_sheet.identification.online.OnlineAdapter`; its
 state lives in the log (meta ``adapt_state``), so ``run --once`` from a timer adapts too, and
 every check is a row of the log's ``adaptation`` table.
 """
@@ -92,6 +93,12 @@ def load_adapter(cfg: RunConfig, log: RunLog) -> Optional[OnlineAdapter]:
     return adapter
 
 
+def _power_known(row: dict) -> bool:
+    """The hour's power is known (a level the board acknowledged, or its last plan within the link
+    timeout), not the model's guess of the AC's own thermostat: a guess would teach the model itself."""
+    return row.get("power_sent_kw") is not None or str(row.get("power_basis") or "").startswith("board on its")
+
+
 def adapt_step(adapter: Optional[OnlineAdapter], log: RunLog, last: Optional[dict], hour: dt.datetime,
                measured_f: Optional[float], events, initial: ThermalModel) -> Optional[ThermalModel]:
     """Feed the hour that just ended (its start measured, its end = ``measured_f``) and return
@@ -101,7 +108,7 @@ def adapt_step(adapter: Optional[OnlineAdapter], log: RunLog, last: Optional[dic
     key = hour_key(hour)
     usable = (last is not None and measured_f is not None and last.get("room_temp_measured_f") is not None
               and last["hour_utc"] == hour_key(hour - HOUR) and last.get("power_est_kw") is not None
-              and getattr(adapter, "last_hour", None) != key)  # a re-run hour is not fed twice
+              and _power_known(last) and getattr(adapter, "last_hour", None) != key)  # a re-run hour: not twice
     if usable:
         update = adapter.observe(last["room_temp_measured_f"], last["t_out_f"], last["power_est_kw"], measured_f,
                                  when=key)
