@@ -207,6 +207,29 @@ def test_a_log_of_the_previous_version_gets_the_new_columns(tmp_path):
         assert log.cost_summary()["estimate"] == 0.5 and log.adaptations() == []
 
 
+def test_run_and_board_sim_room_as_two_processes(tmp, run_cli):
+    """The documented twin: `alm-sheet board-sim --room` in its own process, `run` on its pty."""
+    import signal
+    import subprocess
+
+    cmd = [sys.executable, "-m", "alm_sheet.cli", "board-sim", "--code", "4321", "--room", "--room-gamma", "-1.1",
+           "--room-weather", str(WEATHER), "--room-station", "KIAH", "--room-start", "2023-08-15T06:00"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=ROOT)
+    try:
+        port = proc.stdout.readline().strip()
+        code, out, err = run_cli(*args(tmp, port, "--start", "2023-08-15T06:00", "--steps", "3", "--weather", WEATHER,
+                                       "--station", "KIAH"))
+        assert code == 0, err
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(10) == 0
+    rows, _, _ = log_rows(tmp)
+    assert [r["room_temp_source"] for r in rows] == ["board"] * 3
+    p = rows[0]["level_sent"] * P_MAX_KW / 20
+    assert rows[1]["room_temp_measured_f"] == pytest.approx(
+        next_temperature_f(rows[0]["room_temp_measured_f"], rows[0]["t_out_f"], p, 0.8, -1.1), abs=0.006)
+
+
 def test_board_sim_room_command_on_a_pty():
     import signal
     import subprocess
