@@ -26,47 +26,48 @@ done
 [[ -f /usr/include/boost/version.hpp ]] || need_install+=(libboost-dev)
 [[ -f /usr/include/zlib.h ]] || need_install+=(zlib1g-dev)
 if ((${#need_install[@]})); then
+    if [[ -n "$SUDO" ]] && ! command -v sudo >/dev/null; then
+        echo "toolchain: missing ${need_install[*]} and there is no sudo: install them as root" >&2
+        exit 1
+    fi
     $SUDO apt-get update -qq
     $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_install[@]}"
 fi
 
 mkdir -p "$tc"
 cd "$tc"
-src="$(ls -d sdcc-4.2.0* 2>/dev/null | head -n1 || true)"
+src="$(ls -d sdcc-[0-9]*/ 2>/dev/null | head -n1 || true)"; src="${src%/}"
 if [[ -z "$src" || ! -f "$src/configure" ]]; then
-    # apt-get source needs deb-src entries: mirror the machine's own deb entries for this release
-    # (its URIs and suites, whatever mirror it uses) as deb-src, when none exist yet.
-    if ! grep -rqs '^Types:.*deb-src\|^deb-src' /etc/apt/sources.list /etc/apt/sources.list.d/; then
-        codename="$(. /etc/os-release && echo "${VERSION_CODENAME:-}")"
-        src_list="$(mktemp)"
-        if compgen -G "/etc/apt/sources.list.d/*.sources" >/dev/null; then
-            awk -v rel="$codename" '
-                BEGIN { RS = ""; ORS = "\n\n" }
-                /(^|\n)Types:[^\n]*deb/ && /(^|\n)Suites:[^\n]*/ && !/(^|\n)Enabled: *no/ {
-                    n = split($0, lines, "\n"); keep = 0; out = ""
-                    for (i = 1; i <= n; i++) {
-                        if (lines[i] ~ /^Types:/) lines[i] = "Types: deb-src"
-                        if (lines[i] ~ /^Suites:/ && (rel == "" || index(lines[i] " ", " " rel " ") || index(lines[i], " " rel "-"))) keep = 1
-                        if (lines[i] !~ /^#/) out = out lines[i] "\n"
-                    }
-                    if (keep) printf "%s\n", out
-                }' /etc/apt/sources.list.d/*.sources >>"$src_list"
-        fi
-        if [[ -f /etc/apt/sources.list ]]; then
-            grep -E '^deb[[:space:]]' /etc/apt/sources.list | grep -w -- "${codename:-.}" | sed 's/^deb[[:space:]]/deb-src /' \
-                >"$src_list.list" || true
-            [[ -s "$src_list.list" ]] && $SUDO cp "$src_list.list" /etc/apt/sources.list.d/alm-sheet-src.list
-        fi
-        if [[ -s "$src_list" ]]; then
-            $SUDO cp "$src_list" /etc/apt/sources.list.d/alm-sheet-src.sources
-            $SUDO chmod 644 /etc/apt/sources.list.d/alm-sheet-src.sources
-        fi
-        rm -f "$src_list" "$src_list.list"
-        echo "toolchain: added deb-src entries mirroring this machine's apt sources (alm-sheet-src)"
-        $SUDO apt-get update -qq
+    # The source package comes through apt with a private source list and state under
+    # .toolchain/apt: the machine's own deb entries for this release (its URIs and suites,
+    # whatever mirror it uses) as deb-src. Needs no root and changes nothing on the system.
+    codename="$(. /etc/os-release && echo "${VERSION_CODENAME:-}")"
+    apt_dir="$tc/apt"
+    rm -rf "$apt_dir"
+    mkdir -p "$apt_dir/lists/partial" "$apt_dir/cache/archives/partial" "$apt_dir/sources"
+    if compgen -G "/etc/apt/sources.list.d/*.sources" >/dev/null; then
+        awk -v rel="$codename" '
+            BEGIN { RS = ""; ORS = "\n\n" }
+            /(^|\n)Types:[^\n]*deb/ && /(^|\n)Suites:[^\n]*/ && !/(^|\n)Enabled: *no/ {
+                n = split($0, lines, "\n"); keep = 0; out = ""
+                for (i = 1; i <= n; i++) {
+                    if (lines[i] ~ /^Types:/) lines[i] = "Types: deb-src"
+                    if (lines[i] ~ /^Suites:/ && (rel == "" || index(lines[i] " ", " " rel " ") || index(lines[i], " " rel "-"))) keep = 1
+                    if (lines[i] !~ /^#/) out = out lines[i] "\n"
+                }
+                if (keep) printf "%s\n", out
+            }' /etc/apt/sources.list.d/*.sources >"$apt_dir/sources/machine.sources"
     fi
-    apt-get source -qq sdcc=4.2.0+dfsg-1 || apt-get source -qq sdcc
-    src="$(ls -d sdcc-4.2.0* | head -n1)"
+    if [[ -f /etc/apt/sources.list ]]; then
+        { grep -E '^deb[[:space:]]' /etc/apt/sources.list | grep -w -- "${codename:-.}" |
+            sed 's/^deb[[:space:]]/deb-src /'; } >"$apt_dir/sources/machine.list" || true
+    fi
+    apt_opts=(-o Dir::Etc::sourcelist=/dev/null -o "Dir::Etc::sourceparts=$apt_dir/sources"
+              -o "Dir::State::Lists=$apt_dir/lists" -o "Dir::Cache=$apt_dir/cache" -o Debug::NoLocking=1)
+    echo "toolchain: fetching the sdcc source package (deb-src of this machine's apt sources)"
+    apt-get "${apt_opts[@]}" update -qq
+    apt-get "${apt_opts[@]}" source -qq sdcc=4.2.0+dfsg-1 || apt-get "${apt_opts[@]}" source -qq sdcc
+    src="$(ls -d sdcc-[0-9]*/ 2>/dev/null | head -n1)"; src="${src%/}"
 fi
 [[ -d "$src" ]] || { echo "toolchain: sdcc source not found in $tc" >&2; exit 1; }
 

@@ -352,6 +352,9 @@ def add_buttons(doc, location: str = "user"):
         if getattr(shape, "Name", "").startswith("alm_button_"):
             page.remove(shape)
     row = _store_row_below_template(sheet)
+    # Fit the rows above to their wrapped help text now, as Calc will when it shows or prints the
+    # sheet: the buttons are placed by position and would otherwise land on Table I.
+    sheet.getCellRangeByPosition(0, 0, 4, row).getRows().OptimalHeight = True
     store = UnoStore(doc)
     if store.name_ref(STATUS_NAME) is None:
         add_status_cells(store, row + 1 + 3)  # as in the .xlsm: two rows of buttons, a blank row, the cells
@@ -373,6 +376,10 @@ def add_buttons(doc, location: str = "user"):
         shape.setControl(model)
         form.insertByIndex(k, model)
         page.add(shape)
+        try:  # anchored to its cell, so it moves with the rows above it
+            shape.Anchor = sheet.getCellByPosition(k, row)
+        except Exception:  # noqa: BLE001 - an older LibreOffice: page-anchored, placed as above
+            pass
         event = uno.createUnoStruct("com.sun.star.script.ScriptEventDescriptor")
         event.ListenerType = "XActionListener"
         event.EventMethod = "actionPerformed"
