@@ -65,4 +65,6 @@ def price_server(monkeypatch, tmp_path):
         all_routes(s)
         for iso in ("ercot", "isone", "nyiso", "caiso"):
             monkeypatch.setenv(f"ALM_SHEET_{iso.upper()}_URL", f"{s.url}/{iso}")
+        monkeypatch.setenv("ALM_SHEET_NYISO_OASIS_URL", f"{s.url}/nyiso-oasis")
+        monkeypatch.setenv("ALM_SHEET_HTTP_CAISO_PACE", "0.01")  # the real 5 s would slow the tests
         yield s

@@ -1,0 +1,177 @@
+"""What the real ISO servers do that the first fixtures did not (issue 12), over real HTTP.
+
+Each test here was written before the fix and failed on the code of that time (see
+/work/notes/isolive.md): ERCOT LZ/LZEW rows, NYISO's new OASIS host, ISO-NE's session cookie
+and "T" trailer, CAISO's one-request-per-5-s limit, NYISO off-grid and advisory RT rows,
+ERCOT's spring-forward files without HE02, archive null rows and the cached document list.
+"""
+
+import datetime as dt
+
+import pytest
+
+from alm_sheet.prices import PriceSourceError, get_prices, locations
+from alm_sheet.prices.nyiso import read_nyiso_lbmp_csv
+from fixtures.prices.server import (Response, caiso_rate_limited, caiso_routes, caiso_zip,
+                                    ercot_routes, fixture, isone_routes)
+
+NYISO_RT_TODAY = "nyiso/oasis/RT_LBMP_ZONE/CSV/2026/08/15/realtime_zone-20260815.csv"
+
+
+# -- 1. ERCOT load zones: LZ and LZEW are two settlement points ---------------------------
+def test_ercot_rt_load_zone_and_its_energy_weighted_twin(price_server):
+    lz = get_prices("ercot", "LZ_HOUSTON", "2023-08-15", markets="RT")
+    ew = get_prices("ercot", "LZ_HOUSTON_EW", "2023-08-15", markets="RT")
+    hub = get_prices("ercot", "HB_HOUSTON", "2023-08-15", markets="RT")
+    assert len(lz) == len(ew) == 96  # one row per interval, no duplicates
+    assert len({t for t in lz.interval_start}) == 96
+    # The fixture's LZ row is the hub + 0.11, the LZEW row the hub + 0.23.
+    assert lz.price_per_mwh[0] == pytest.approx(hub.price_per_mwh[0] + 0.11)
+    assert ew.price_per_mwh[0] == pytest.approx(hub.price_per_mwh[0] + 0.23)
+    assert set(lz.location) == {"LZ_HOUSTON"} and set(ew.location) == {"LZ_HOUSTON_EW"}
+    assert "LZ_HOUSTON_EW" in dict(locations("ercot"))
+
+
+def test_ercot_rt_archive_load_zone_and_its_energy_weighted_twin(price_server):
+    lz = get_prices("ercot", "LZ_NORTH", "2022-07-12", markets="RT", partial=True)
+    ew = get_prices("ercot", "LZ_NORTH_EW", "2022-07-12", markets="RT", partial=True)
+    hub = get_prices("ercot", "HB_NORTH", "2022-07-12", markets="RT", partial=True)
+    assert len(lz) == len(ew) == len(hub) == 95
+    assert list(lz.price_per_mwh - hub.price_per_mwh) == pytest.approx([0.11] * 95)
+    assert list(ew.price_per_mwh - hub.price_per_mwh) == pytest.approx([0.23] * 95)
+
+
+# -- 2. NYISO's new OASIS postings host ---------------------------------------------------
+def test_nyiso_da_from_the_oasis_postings_host(price_server):
+    table = get_prices("nyiso", "N.Y.C.", "2026-08-15", markets="DA")
+    assert len(table) == 24
+    assert table.urls[-1].endswith("/nyiso-oasis/DAM_LBMP_ZONE/CSV/2026/08/15/damlbmp_zone-20260815.csv")
+    # Older days too come from the new host first (gridstatus reads DA there for all dates).
+    old = get_prices("nyiso", "N.Y.C.", "2020-08-15", markets="DA")
+    assert "/nyiso-oasis/DAM_LBMP_ZONE/CSV/2020/08/15/" in old.urls[-1]
+
+
+def test_nyiso_host_override_is_its_own_setting(price_server, monkeypatch):
+    monkeypatch.setenv("ALM_SHEET_NYISO_OASIS_URL", price_server.url + "/elsewhere")
+    price_server.routes["/elsewhere/DAM_LBMP_ZONE/CSV/2026/08/15/damlbmp_zone-20260815.csv"] = fixture(
+        "nyiso/oasis/DAM_LBMP_ZONE/CSV/2026/08/15/damlbmp_zone-20260815.csv")
+    assert "/elsewhere/" in get_prices("nyiso", "N.Y.C.", "2026-08-15", markets="DA").urls[-1]
+
+
+# -- 3. ISO-NE session cookie and Referer -------------------------------------------------
+def test_isone_gets_a_session_cookie_and_sends_a_referer(price_server):
+    table = get_prices("isone", ".Z.NEMASSBOST", "2020-08-15", markets="DA")
+    assert len(table) == 24
+    csv_requests = [h for _, p, h in price_server.requests if "WW_DALMP_ISO_20200815" in p]
+    assert "/isone/isoexpress/web/reports/pricing/-/tree/lmps-da-hourly" in csv_requests[-1]["Referer"]
+
+
+def test_isone_html_answer_is_retried_after_a_new_cookie(price_server):
+    path = "/isone/static-transform/csv/histRpts/da-lmp/WW_DALMP_ISO_20200815.csv"
+    price_server.routes[path] = [
+        Response(200, b"<html><body>Please enable cookies</body></html>", content_type="text/html"),
+        Response(200, fixture("isone/WW_DALMP_ISO_20200815.csv"), content_type="text/csv")]
+    assert len(get_prices("isone", ".Z.NEMASSBOST", "2020-08-15", markets="DA")) == 24
+    assert price_server.count("WW_DALMP_ISO_20200815") == 2
+
+
+def test_isone_still_html_names_the_problem(price_server):
+    path = "/isone/static-transform/csv/histRpts/da-lmp/WW_DALMP_ISO_20200815.csv"
+    price_server.routes[path] = Response(200, b"<html>maintenance</html>", content_type="text/html")
+    with pytest.raises(PriceSourceError, match=r"HTML page instead of a CSV report.*WW_DALMP_ISO_20200815"):
+        get_prices("isone", ".Z.NEMASSBOST", "2020-08-15", markets="DA")
+
+
+# -- 4. ISO-NE "T" trailer and type row ---------------------------------------------------
+def test_isone_real_layout_with_trailer_and_type_row(price_server):
+    lines = fixture("isone/WW_DALMP_ISO_20200815.csv").decode().splitlines()
+    assert lines[-1].startswith('"T"') and lines[5].startswith('"H","Date","HE","String"')
+    table = get_prices("isone", ".Z.NEMASSBOST", "2020-08-15", markets="DA")
+    assert len(table) == 24 and table.price_per_mwh[8] == pytest.approx(17.27)
+
+
+def test_isone_file_cut_before_its_trailer_is_refused(price_server):
+    path = "/isone/static-transform/csv/histRpts/da-lmp/WW_DALMP_ISO_20200815.csv"
+    lines = fixture("isone/WW_DALMP_ISO_20200815.csv").decode().split("\r\n")
+    price_server.routes[path] = Response(200, "\r\n".join(lines[:-3]).encode(), content_type="text/csv")
+    with pytest.raises(PriceSourceError, match=r"no \"T\" trailer line \(truncated"):
+        get_prices("isone", ".Z.NEMASSBOST", "2020-08-15", markets="DA")
+
+
+# -- 5. CAISO: one request per 5 s, Retry-After -------------------------------------------
+def test_caiso_requests_are_paced(price_server, monkeypatch):
+    monkeypatch.setenv("ALM_SHEET_HTTP_CAISO_PACE", "0.5")
+    caiso_routes(price_server, min_gap_s=0.5)  # the server answers 429 to faster requests
+    table = get_prices("caiso", "TH_NP15_GEN-APND", "2023-08-15", markets=("DA", "RT"))
+    assert len(table.select(market="DA")) == 24 and len(table.select(market="RT")) == 288
+    times = [t for t, p, _ in price_server.requests if "SingleZip" in p]
+    assert len(times) == 2 and times[1] - times[0] >= 0.5
+
+
+def test_caiso_default_pace_is_5_s():
+    from alm_sheet.prices import http
+
+    assert http.pace_s("caiso") == 5.0 and http.pace_s("ercot") == 0.0
+
+
+def test_retry_after_header_is_honoured(price_server):
+    path = "/caiso/oasisapi/SingleZip"
+    price_server.routes[path] = [caiso_rate_limited(retry_after=1), caiso_zip("dam_TH_NP15_20230815.zip")]
+    get_prices("caiso", "TH_NP15_GEN-APND", "2023-08-15", markets="DA")
+    times = [t for t, p, _ in price_server.requests if "SingleZip" in p]
+    assert len(times) == 2 and times[1] - times[0] >= 1.0
+
+
+def test_caiso_429_text_retry_after_5_seconds_is_honoured(price_server):
+    # The real answer names the wait only in its text, without a Retry-After header.
+    path = "/caiso/oasisapi/SingleZip"
+    price_server.routes[path] = [caiso_rate_limited(), caiso_zip("dam_TH_NP15_20230815.zip")]
+    get_prices("caiso", "TH_NP15_GEN-APND", "2023-08-15", markets="DA")
+    times = [t for t, p, _ in price_server.requests if "SingleZip" in p]
+    assert len(times) == 2 and times[1] - times[0] >= 5.0
+
+
+def test_caiso_real_no_data_answer(price_server):
+    with pytest.raises(PriceSourceError, match=r"OASIS error 1000: No data returned"):
+        get_prices("caiso", "TH_SP15_GEN-APND", "2023-08-15", markets="DA")
+
+
+# -- 6. NYISO RT: off-grid dispatch intervals and 15-min advisory rows --------------------
+def test_nyiso_rt_off_grid_and_advisory_rows():
+    table = read_nyiso_lbmp_csv(fixture(NYISO_RT_TODAY), "RT", location="N.Y.C.")
+    starts = [t.replace(tzinfo=None) for t in table.interval_start]
+    # RTD intervals only, on the 5-minute grid, the last one ending 14:35; no advisory rows.
+    assert all(t.minute % 5 == 0 and t.second == 0 for t in starts)
+    assert set(table.interval_min.tolist()) == {5}
+    assert starts[-1] == dt.datetime(2026, 8, 15, 14, 30) and len(starts) == 14 * 12 + 7
+    # 10:05-10:10 held two dispatches: 10:05-10:07:30 at 26.25, 10:07:30-10:10 at 20.25.
+    k = starts.index(dt.datetime(2026, 8, 15, 10, 5))
+    assert table.price_per_mwh[k] == pytest.approx((26.25 + 20.25) / 2)
+
+
+def test_nyiso_rt_today_from_the_new_host_partial(price_server):
+    table = get_prices("nyiso", "N.Y.C.", "2026-08-15", markets="RT", partial=True)
+    assert len(table) == 14 * 12 + 7 and table.missing
+    assert "missing 113 of 288 5-min intervals" in table.missing[0]
+    assert max(t.replace(tzinfo=None) for t in table.interval_start) == dt.datetime(2026, 8, 15, 14, 30)
+
+
+# -- 7. ERCOT edge cases ------------------------------------------------------------------
+def test_ercot_spring_forward_file_without_he02(price_server):
+    ercot_routes(price_server, dam_list="doclist_12331_dst.json")
+    table = get_prices("ercot", "HB_HOUSTON", "2024-03-10", markets="DA")
+    assert len(table) == 23
+    # HE03 is the hour ending 03:00 CDT, i.e. 01:00-02:00 CST.
+    assert [t.isoformat() for t in table.interval_start[:3]] == [
+        "2024-03-10T00:00:00-06:00", "2024-03-10T01:00:00-06:00", "2024-03-10T03:00:00-05:00"]
+
+
+def test_ercot_archive_null_row_is_skipped(price_server):
+    part = get_prices("ercot", "HB_NORTH", "2022-07-12", markets="RT", partial=True)
+    assert len(part) == 95
+
+
+def test_ercot_document_list_has_a_cache_buster(price_server):
+    get_prices("ercot", "HB_HOUSTON", "2023-08-15", markets="DA")
+    lists = [p for p in price_server.hits if "IceDocListJsonWS" in p]
+    assert lists and all("&_=" in p for p in lists)
