@@ -148,7 +148,7 @@ def test_caiso_error_answer_is_reported(price_server):
 def test_unknown_location_names_the_file(price_server):
     with pytest.raises(PriceSourceError, match=r"'HB_NOWHERE' is not in .*mirDownload"):
         get_prices("ercot", "HB_NOWHERE", "2023-08-15", markets="DA")
-    with pytest.raises(PriceSourceError, match=r"zone 'QUEENS' is not in .*damlbmp_zone.csv"):
+    with pytest.raises(PriceSourceError, match=r"zone 'QUEENS' is not in .*/DAM_LBMP_ZONE/.*damlbmp_zone-20200815.csv"):
         get_prices("nyiso", "QUEENS", "2020-08-15", markets="DA")
 
 

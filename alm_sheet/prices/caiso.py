@@ -12,8 +12,12 @@ Columns include ``INTERVALSTARTTIME_GMT``, ``INTERVALENDTIME_GMT`` (ISO 8601, GM
 ``OPR_DT``, ``OPR_HR``, ``NODE``, ``MARKET_RUN_ID``, ``LMP_TYPE`` (one row per component:
 ``LMP`` total, ``MCE`` energy, ``MCC`` congestion, ``MCL`` loss, ``MGHG`` greenhouse gas) and
 the value in ``MW`` (PRC_LMP) or ``VALUE`` (PRC_INTVL_LMP), $/MWh. Only ``LMP`` rows are used.
-Times are converted to America/Los_Angeles. OASIS asks for at most one request every 5 s and
-answers 429 when pushed: the retry/backoff of :mod:`alm_sheet.prices.http` handles it.
+Times are converted to America/Los_Angeles. OASIS allows one request every 5 s and answers
+429 ("retry after 5 seconds") to a faster one: requests to CAISO are paced 5 s apart by
+default (``ALM_SHEET_HTTP_CAISO_PACE`` / ``caiso_pace_s``), and a 429 waits as long as it asks
+(:mod:`alm_sheet.prices.http`). A query without data is answered with a zip holding an XML
+report (``ERR_CODE`` 1000, "No data returned for the specified selection"), named
+``...xml.zip`` in ``Content-Disposition``; its message is raised as the error.
 
 Base URL ``https://oasis.caiso.com``, override with ``ALM_SHEET_CAISO_URL``.
 """
@@ -109,7 +113,8 @@ def fetch_day(location, day, market, client):
     params = {"queryname": query, "startdatetime": f"{start:%Y%m%dT%H:%M}-0000",
               "enddatetime": f"{end:%Y%m%dT%H:%M}-0000", "version": version,
               "market_run_id": run, "node": location, "resultformat": 6}
-    data = client.get(f"{base}/oasisapi/SingleZip", params=params, what=f"CAISO {market} {day}")
+    data = client.get(f"{base}/oasisapi/SingleZip", params=params, what=f"CAISO {market} {day}",
+                      source=NAME)
     where = client.urls[-1]
     table = read_caiso_oasis_zip(data, market, where=where, location=location)
     rows = {r[0].astimezone(UTC): r for r in table.rows() if r[0].astimezone(TIMEZONE).date() == day}

@@ -19,15 +19,28 @@ List: ``<base>/misapp/servlets/IceDocListJsonWS?reportTypeId=<id>``; file:
 ``https://www.ercot.com``, override with ``ALM_SHEET_ERCOT_URL``. (The newer
 ``api.ercot.com`` public API needs an account and key, so it is not used.)
 
+Load zones appear twice in the RT files and the RT archive: ``SettlementPointType`` ``LZ``
+(the zone's price) and ``LZEW`` (energy weighted). The LZEW row is named ``<zone>_EW``
+(e.g. ``LZ_HOUSTON_EW``), as gridstatus names it, so each name has one price per interval.
+
+The document list is asked for with a cache-buster parameter (``&_=<unix time>``) so that a
+cache between here and ERCOT cannot hand back an old list. ``PublishDate`` is read as Central
+wall-clock time (its offset is dropped: ERCOT does not always write the right one, e.g. in
+the repeated hour, whose second-pass files carry ``xhr`` in their names).
+
 Times: Hour Ending ``HE`` covers ``HE-1``..``HE`` local prevailing time (America/Chicago);
 ``DeliveryInterval`` 1-4 are the quarter hours of ``DeliveryHour``. On the fall-back day the
 repeated hour (HE 02) appears twice: ``DSTFlag``/``Repeated Hour Flag`` ``N`` is the first
-(CDT) pass, ``Y`` the second (CST). On the spring-forward day HE 03 does not exist.
+(CDT) pass, ``Y`` the second (CST). On the spring-forward day most files leave out HE 03 (the
+hour starting at the skipped 02:00); some leave out HE 02 instead and keep HE 03, which is
+then read as the hour *ending* 03:00 CDT, i.e. 01:00-02:00 CST (as gridstatus does).
+The yearly archives hold one row without hour and interval per year: it is skipped.
 """
 
 import datetime as dt
 import io
 import re
+import time
 
 from . import cache
 from ._files import bad, csv_rows, decode, header_index, to_float, unzip
@@ -62,6 +75,9 @@ LOCATIONS = {
     "LZ_LCRA": "LCRA load zone",
     "LZ_RAYBN": "Rayburn load zone",
 }
+# The energy-weighted load zone prices (RT only: type LZEW in the files).
+LOCATIONS.update({f"{k}_EW": f"{v}, energy weighted (RT only)"
+                  for k, v in list(LOCATIONS.items()) if k.startswith("LZ_")})
 
 _RTM_NAME = re.compile(r"SPPHLZNP6905_(?:retry_)?(\d{8})_(\d{4})", re.IGNORECASE)
 
@@ -73,8 +89,11 @@ def get_ercot_prices(location, start_date, days=1, markets=("DA", "RT"), **kwarg
 
 
 # -- parsing --------------------------------------------------------------------------------
-def _start(day_text, hour, interval, repeated, where, lineno):
-    """Interval start from delivery date, hour ending (1-24), quarter (1-4 or None)."""
+def _start(day_text, hour, interval, repeated, where, lineno, he02_absent=False):
+    """Interval start from delivery date, hour ending (1-24), quarter (1-4 or None).
+
+    ``he02_absent``: the file has no hour ending 02 on this day, so on the spring-forward
+    day hour ending 03 is the hour before the change (read from its end, 03:00 CDT)."""
     try:
         day = dt.datetime.strptime(day_text, "%m/%d/%Y").date()
     except ValueError:
@@ -91,6 +110,9 @@ def _start(day_text, hour, interval, repeated, where, lineno):
     try:
         return day, localize(naive, TIMEZONE, fold=1 if flag == "Y" else 0)
     except ValueError as exc:
+        if he02_absent and hour == 3:
+            end = localize(naive + dt.timedelta(hours=1), TIMEZONE)
+            return day, (end.astimezone(UTC) - dt.timedelta(hours=1)).astimezone(TIMEZONE)
         raise bad(where, lineno, str(exc)) from None
 
 
@@ -100,6 +122,13 @@ def _hour(text, where, lineno):
     if not m:
         raise bad(where, lineno, f"hour {text!r} is not HH:00 or a number")
     return int(m.group(1))
+
+
+def point_name(name, point_type):
+    """The location name of a settlement point row: ``LZ_X_EW`` for an LZEW (energy-weighted
+    load zone) row, the name itself otherwise."""
+    t = str(point_type or "").strip().upper()
+    return f"{name}_EW" if t in ("LZEW", "LZ_DCEW") else name
 
 
 def read_ercot_dam_csv(data, where="ERCOT DAM file", location=None, day=None):
@@ -112,13 +141,19 @@ def read_ercot_dam_csv(data, where="ERCOT DAM file", location=None, day=None):
     idx = header_index(first[1], {
         "date": ["DeliveryDate"], "he": ["HourEnding"], "sp": ["SettlementPoint"],
         "price": ["SettlementPointPrice"], "dst": ["DSTFlag"]}, where, first[0])
+    kept = []
+    hours = {}
     for lineno, r in it:
         if len(r) < len(first[1]):
             raise bad(where, lineno, f"expected {len(first[1])} fields, found {len(r)} (truncated?)")
+        he = _hour(r[idx["he"]], where, lineno)
+        hours.setdefault(r[idx["date"]], set()).add(he)
         if location is not None and r[idx["sp"]] != location:
             continue
-        d, start = _start(r[idx["date"]], _hour(r[idx["he"]], where, lineno), None,
-                          r[idx["dst"]], where, lineno)
+        kept.append((lineno, r, he))
+    for lineno, r, he in kept:
+        d, start = _start(r[idx["date"]], he, None, r[idx["dst"]], where, lineno,
+                          he02_absent=2 not in hours[r[idx["date"]]])
         if day is not None and d != day:
             continue
         rows.append((start, 60, "DA", r[idx["sp"]],
@@ -137,16 +172,25 @@ def read_ercot_rtm_csv(data, where="ERCOT RTM file", location=None, day=None):
         "date": ["DeliveryDate"], "hour": ["DeliveryHour"], "interval": ["DeliveryInterval"],
         "sp": ["SettlementPointName", "SettlementPoint"], "price": ["SettlementPointPrice"],
         "dst": ["DSTFlag"]}, where, first[0])
+    kind = header_index(first[1], {"type": ["SettlementPointType"]}, where, first[0]) \
+        if "settlementpointtype" in [h.lower() for h in first[1]] else {}
+    kept = []
+    hours = {}
     for lineno, r in it:
         if len(r) < len(first[1]):
             raise bad(where, lineno, f"expected {len(first[1])} fields, found {len(r)} (truncated?)")
-        if location is not None and r[idx["sp"]] != location:
+        hour = _hour(r[idx["hour"]], where, lineno)
+        hours.setdefault(r[idx["date"]], set()).add(hour)
+        name = point_name(r[idx["sp"]], r[kind["type"]] if kind else "")
+        if location is not None and name != location:
             continue
-        d, start = _start(r[idx["date"]], _hour(r[idx["hour"]], where, lineno),
-                          _hour(r[idx["interval"]], where, lineno), r[idx["dst"]], where, lineno)
+        kept.append((lineno, r, hour, name))
+    for lineno, r, hour, name in kept:
+        d, start = _start(r[idx["date"]], hour, _hour(r[idx["interval"]], where, lineno),
+                          r[idx["dst"]], where, lineno, he02_absent=2 not in hours[r[idx["date"]]])
         if day is not None and d != day:
             continue
-        rows.append((start, 15, "RT", r[idx["sp"]],
+        rows.append((start, 15, "RT", name,
                      to_float(r[idx["price"]], where, lineno, "SettlementPointPrice"), "ERCOT_NP6-905"))
     return PriceTable.from_rows(rows, source=NAME, urls=[where])
 
@@ -192,11 +236,15 @@ def _archive_sheet(ws, market, where, location):
         spec["he"] = ["Delivery Hour"]
         spec["interval"] = ["Delivery Interval"]
     idx = header_index(header, spec, where, 1)
+    kind = header.index("Settlement Point Type") if "Settlement Point Type" in header else None
     out = []
     for rowno, r in enumerate(it, start=2):
-        if r is None or all(v is None for v in r):
+        if r is None or all(v is None or str(v).strip() == "" for v in r):
             continue
-        if location is not None and str(r[idx["sp"]]).strip() != location:
+        if all(r[idx[k]] is None or str(r[idx[k]]).strip() == "" for k in ("he", "interval") if k in idx):
+            continue  # the archive's one row per year without hour and interval
+        name = point_name(str(r[idx["sp"]]).strip(), r[kind] if kind is not None else "")
+        if location is not None and name != location:
             continue
         date_value = r[idx["date"]]
         date_text = (date_value.strftime("%m/%d/%Y") if isinstance(date_value, (dt.date, dt.datetime))
@@ -206,7 +254,7 @@ def _archive_sheet(ws, market, where, location):
         interval = None if market == "DA" else _hour(int(r[idx["interval"]]) if isinstance(
             r[idx["interval"]], float) else r[idx["interval"]], where, rowno)
         _, start = _start(date_text, hour, interval, r[idx["dst"]] or "N", where, rowno)
-        out.append((start, 60 if market == "DA" else 15, market, str(r[idx["sp"]]).strip(),
+        out.append((start, 60 if market == "DA" else 15, market, name,
                     to_float(r[idx["price"]], where, rowno, "Settlement Point Price"),
                     "ERCOT_NP4-180" if market == "DA" else "ERCOT_NP6-785"))
     return out
@@ -218,8 +266,9 @@ def _doc_list(client, report_type):
     if key not in client.memo:
         base = client.base_url(NAME, DEFAULT_URL)
         url = f"{base}/misapp/servlets/IceDocListJsonWS"
-        data = client.get_json(url, params={"reportTypeId": report_type},
-                               what=f"ERCOT document list {report_type}")
+        # The cache-buster keeps a proxy or CDN from answering with an old list.
+        data = client.get_json(url, params={"reportTypeId": report_type, "_": int(time.time())},
+                               what=f"ERCOT document list {report_type}", source=NAME)
         try:
             docs = data["ListDocsByRptTypeRes"].get("DocumentList") or []
         except (KeyError, TypeError, AttributeError):
@@ -236,8 +285,9 @@ def _doc_list(client, report_type):
                 published = dt.datetime.fromisoformat(doc.get("PublishDate", ""))
             except ValueError:
                 continue
-            if published.tzinfo is None:
-                published = published.replace(tzinfo=TIMEZONE)
+            # Central wall-clock time; the written offset is not trusted (see the docstring).
+            fold = 1 if "xhr" in doc.get("FriendlyName", "").lower() else 0
+            published = published.replace(tzinfo=TIMEZONE, fold=fold)
             out.append({"id": str(doc["DocID"]), "friendly": doc.get("FriendlyName", ""),
                         "name": doc.get("ConstructedName", ""), "published": published})
         client.memo[key] = out
@@ -247,7 +297,7 @@ def _doc_list(client, report_type):
 def _download(client, doc, what):
     base = client.base_url(NAME, DEFAULT_URL)
     url = f"{base}/misdownload/servlets/mirDownload"
-    data = client.get(url, params={"doclookupId": doc["id"]}, what=what)
+    data = client.get(url, params={"doclookupId": doc["id"]}, what=what, source=NAME)
     return data, client.urls[-1]
 
 

@@ -1,8 +1,14 @@
 """HTTP for the price sources: one requests Session with urllib3 Retry and timeouts.
 
-Retries (with exponential backoff, honouring Retry-After) on connection errors, read
-timeouts, 429 and 5xx; a 4xx other than 429 fails at once with a message naming the URL.
-Every failure is raised as :class:`~alm_sheet.prices.errors.PriceSourceError`.
+Retries (with exponential backoff) on connection errors, read timeouts and 5xx; a 4xx other
+than 429 fails at once with a message naming the URL. Every failure is raised as
+:class:`~alm_sheet.prices.errors.PriceSourceError`.
+
+Requests to one source are *paced*: at least ``pace_s(source)`` seconds between the start of
+two requests, process-wide (CAISO OASIS allows one request per 5 s). A 429 answer waits as
+long as its ``Retry-After`` header says (seconds or an HTTP date), else as long as its text
+says ("retry after 5 seconds", as OASIS writes it), else the source's pace (at least 1 s),
+then tries again, up to the retry count.
 
 Settings, each from an environment variable, else the ``[prices]`` section of the config
 file (see :mod:`alm_sheet.prices.config`), else the default:
@@ -10,10 +16,16 @@ file (see :mod:`alm_sheet.prices.config`), else the default:
 * ``ALM_SHEET_HTTP_TIMEOUT`` / ``timeout_s``: seconds to wait for a connection or for data (30)
 * ``ALM_SHEET_HTTP_RETRIES`` / ``retries``: retries after the first attempt (4)
 * ``ALM_SHEET_HTTP_BACKOFF`` / ``backoff_s``: backoff factor, seconds (1: waits 0, 2, 4, 8 s)
+* ``ALM_SHEET_HTTP_<ISO>_PACE`` / ``<iso>_pace_s``: least seconds between two requests to
+  that source (CAISO 5, the others 0)
 """
 
 import datetime as dt
+import email.utils
 import json
+import re
+import threading
+import time
 
 import requests
 from requests.adapters import HTTPAdapter
@@ -24,6 +36,48 @@ from . import config
 from .errors import PriceSourceError
 
 RETRY_STATUS = (429, 500, 502, 503, 504)
+# Statuses urllib3 retries by itself; 429 is handled in Client.get (pace, Retry-After, text).
+_URLLIB3_RETRY = (500, 502, 503, 504)
+DEFAULT_PACE_S = {"caiso": 5.0}
+_last_request = {}
+_pace_lock = threading.Lock()
+
+
+def pace_s(source):
+    """Least seconds between two requests to ``source`` (setting ``<source>_pace_s``)."""
+    return max(0.0, float(config.setting(f"{source}_pace_s", DEFAULT_PACE_S.get(source, 0.0))))
+
+
+def wait_turn(source, sleep=time.sleep):
+    """Block until ``pace_s(source)`` has passed since the previous request to ``source``
+    started (in this process), then claim the slot."""
+    gap = pace_s(source)
+    with _pace_lock:
+        now = time.monotonic()
+        due = _last_request.get(source, -1e18) + gap
+        wait = max(0.0, due - now)
+        _last_request[source] = now + wait
+    if wait:
+        sleep(wait)
+    return wait
+
+
+def retry_after_s(resp, default_s):
+    """Seconds a 429 answer asks to wait: Retry-After header, else the text, else default."""
+    header = (resp.headers.get("Retry-After") or "").strip()
+    if header:
+        if header.isdigit():
+            return float(header)
+        try:
+            when = email.utils.parsedate_to_datetime(header)
+            return max(0.0, (when - dt.datetime.now(dt.timezone.utc)).total_seconds())
+        except (TypeError, ValueError):
+            pass
+    text = resp.content[:2000].decode("utf-8", "replace")
+    m = re.search(r"retry\s+after\s+(\d+(?:\.\d+)?)\s*s", text, re.IGNORECASE)
+    if m:
+        return float(m.group(1))
+    return default_s
 
 
 def make_session(retries=None, backoff_s=None):
@@ -36,7 +90,7 @@ def make_session(retries=None, backoff_s=None):
         read=retries,
         status=retries,
         backoff_factor=backoff_s,
-        status_forcelist=RETRY_STATUS,
+        status_forcelist=_URLLIB3_RETRY,
         allowed_methods=frozenset({"GET"}),
         respect_retry_after_header=True,
         # Give back the last response so the message can name its status.
@@ -54,21 +108,42 @@ class Client:
     """What a source needs to download: base URLs, GET with errors as PriceSourceError,
     a record of the URLs read, and a per-run memo (document lists, archives)."""
 
-    def __init__(self, session=None, timeout_s=None):
-        self.session = session or make_session()
+    def __init__(self, session=None, timeout_s=None, retries=None):
+        self.retries = int(config.setting("retries", 4) if retries is None else retries)
+        self.session = session or make_session(retries=self.retries)
         self.timeout_s = float(config.setting("timeout_s", 30.0) if timeout_s is None else timeout_s)
         self.urls = []
         self.memo = {}
         self.fetched_at = None
+        self.content_type = ""
 
     def base_url(self, iso, default):
         return config.base_url(iso, default)
 
-    def get(self, url, params=None, what="download"):
-        """GET ``url`` and return the body bytes."""
+    def get(self, url, params=None, what="download", source=None, headers=None):
+        """GET ``url`` and return the body bytes (``self.content_type`` then holds the
+        answer's media type). ``source`` (``ercot``, ``caiso``, ...) paces the request."""
         shown = requests.Request("GET", url, params=params).prepare().url
+        for attempt in range(self.retries + 1):
+            if source:
+                wait_turn(source)
+            resp = self._send(url, params, shown, what, headers)
+            if resp.status_code != 429 or attempt == self.retries:
+                break
+            time.sleep(retry_after_s(resp, max(1.0, pace_s(source) if source else 1.0)))
+        self.urls.append(resp.url)
+        self.fetched_at = dt.datetime.now(dt.timezone.utc)
+        self.content_type = resp.headers.get("Content-Type", "").split(";")[0].strip().lower()
+        if resp.status_code >= 400:
+            hint = " (still failing after retries)" if resp.status_code in RETRY_STATUS else ""
+            raise PriceSourceError(
+                f"{what}: HTTP {resp.status_code} {resp.reason or ''}".rstrip()
+                + f" from {resp.url}{hint}", url=resp.url, status=resp.status_code)
+        return resp.content
+
+    def _send(self, url, params, shown, what, headers):
         try:
-            resp = self.session.get(url, params=params, timeout=self.timeout_s)
+            return self.session.get(url, params=params, timeout=self.timeout_s, headers=headers)
         except requests.exceptions.Timeout:
             raise PriceSourceError(
                 f"{what}: no answer within {self.timeout_s:g} s from {shown} (after retries)",
@@ -84,17 +159,9 @@ class Client:
             raise PriceSourceError(f"{what}: cannot read {shown}: {reason}", url=shown) from None
         except requests.exceptions.RequestException as exc:
             raise PriceSourceError(f"{what}: request to {shown} failed: {exc}", url=shown) from None
-        self.urls.append(resp.url)
-        self.fetched_at = dt.datetime.now(dt.timezone.utc)
-        if resp.status_code >= 400:
-            hint = " (still failing after retries)" if resp.status_code in RETRY_STATUS else ""
-            raise PriceSourceError(
-                f"{what}: HTTP {resp.status_code} {resp.reason or ''}".rstrip()
-                + f" from {resp.url}{hint}", url=resp.url, status=resp.status_code)
-        return resp.content
 
-    def get_json(self, url, params=None, what="download"):
-        body = self.get(url, params=params, what=what)
+    def get_json(self, url, params=None, what="download", source=None):
+        body = self.get(url, params=params, what=what, source=source)
         try:
             return json.loads(body.decode("utf-8-sig"))
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:

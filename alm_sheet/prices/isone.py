@@ -10,8 +10,17 @@
 Base URL ``https://www.iso-ne.com``, override with ``ALM_SHEET_ISONE_URL``. The ISO-NE web
 services (``webservices.iso-ne.com``) need an account, so they are not used.
 
+The site may want a session: before the first report of a run the report's ISO Express tree
+page (``<base>/isoexpress/web/reports/pricing/-/tree/lmps-da-hourly`` and the like) is loaded
+for its cookies, and every report request names that page as ``Referer``. An answer that is
+an HTML page or a 403 gets one more try after loading the page again; still HTML is an error
+naming the URL.
+
 Format: every line starts with a row tag: ``"C"`` comment, ``"H"`` header (the first ``H`` row
-has the column names, the second the units), ``"D"`` data, ``"T"`` trailer. Columns
+has the column names, the second the field types: ``Date``, ``HE``, ``String``, ``Number``),
+``"D"`` data, ``"T"`` trailer, the last line of a complete file. What the ``"T"`` line's
+number counts is not documented (it is not used); a file without a ``"T"`` line is cut off
+and refused. Columns
 ``Date`` (MM/DD/YYYY), ``Hour Ending`` (01-24; the repeated hour of the fall-back day is
 ``02X``, and ``03`` is absent on the spring-forward day), ``Location ID``, ``Location Name``
 (the preliminary report has a single ``Location`` column), ``Location Type``,
@@ -52,14 +61,17 @@ def get_isone_prices(location, start_date, days=1, markets=("DA", "RT"), **kwarg
     return get_prices(NAME, location, start_date, days=days, markets=markets, **kwargs)
 
 
-def read_isone_lmp_csv(data, market, where="ISO-NE LMP report", location=None):
-    """Parse a WW_DALMP_ISO / lmp_rt_final / lmp_rt_prelim CSV into an hourly PriceTable."""
+def read_isone_lmp_csv(data, market, where="ISO-NE LMP report", location=None, require_trailer=True):
+    """Parse a WW_DALMP_ISO / lmp_rt_final / lmp_rt_prelim CSV into an hourly PriceTable.
+
+    ``require_trailer``: refuse a file without its closing ``"T"`` line (cut off)."""
     header = None
     rows = []
     trailer = None
-    n_data = 0
+    last = 0
     for lineno, r in csv_rows(data, where):
         tag = r[0].upper()
+        last = lineno
         if tag == "H" and header is None:
             header = r
             idx = header_index(r, {
@@ -69,7 +81,8 @@ def read_isone_lmp_csv(data, market, where="ISO-NE LMP report", location=None):
         elif tag == "D":
             if header is None:
                 raise bad(where, lineno, "data row before the header row")
-            n_data += 1
+            if trailer is not None:
+                raise bad(where, lineno, "data row after the \"T\" trailer line")
             if len(r) < len(header):
                 raise bad(where, lineno, f"expected {len(header)} fields, found {len(r)} (truncated?)")
             if location is not None and r[idx["loc"]] != location:
@@ -82,11 +95,8 @@ def read_isone_lmp_csv(data, market, where="ISO-NE LMP report", location=None):
             trailer = (lineno, r)
     if header is None:
         raise PriceSourceError(f"{where}: no \"H\" header row: not an ISO-NE LMP report", url=where)
-    if trailer is not None:
-        counts = [int(c) for c in trailer[1][1:] if c.isdigit()]
-        if counts and counts[-1] != n_data:
-            raise bad(where, trailer[0], f"trailer says {counts[-1]} data rows, file has {n_data} "
-                                         "(truncated?)")
+    if require_trailer and trailer is None:
+        raise bad(where, last, "no \"T\" trailer line (truncated download?)")
     return PriceTable.from_rows(rows, source=NAME, urls=[where])
 
 
@@ -106,6 +116,50 @@ def _start(date_text, he_text, where, lineno):
         raise bad(where, lineno, str(exc)) from None
 
 
+TREE_PAGES = {"da-lmp": "lmps-da-hourly", "lmp_rt_final": "lmps-rt-hourly-final",
+              "lmp_rt_prelim": "lmps-rt-hourly-prelim"}
+
+
+def tree_page(base, url):
+    """The ISO Express page that lists the report at ``url`` (its Referer)."""
+    key = next((k for k in TREE_PAGES if k in url), "da-lmp")
+    return f"{base}/isoexpress/web/reports/pricing/-/tree/{TREE_PAGES[key]}"
+
+
+def _load_page(client, page):
+    """Load an ISO Express page for its session cookies (kept by the client's session)."""
+    n = len(client.urls)
+    try:
+        client.get(page, what="ISO-NE report page", source=NAME)
+    except PriceSourceError:
+        pass  # best effort: the report request itself says what is wrong
+    del client.urls[n:]  # the page is not where prices came from
+    client.memo[("isone-page", page)] = True
+
+
+def get_report(client, base, url, what):
+    """GET an ISO Express CSV report with the site's session cookie and Referer; an HTML
+    answer or a 403 is retried once after loading the report page again."""
+    page = tree_page(base, url)
+    if ("isone-page", page) not in client.memo:
+        _load_page(client, page)
+    for attempt in (1, 2):
+        try:
+            data = client.get(url, what=what, source=NAME, headers={"Referer": page})
+        except PriceSourceError as exc:
+            if exc.status == 403 and attempt == 1:
+                _load_page(client, page)
+                continue
+            raise
+        html = client.content_type == "text/html" or data.lstrip()[:1] == b"<"
+        if not html:
+            return data
+        if attempt == 1:
+            _load_page(client, page)
+    raise PriceSourceError(f"{what}: got an HTML page instead of a CSV report from {client.urls[-1]} "
+                           "(ISO Express wants a session, or the report has moved)", url=client.urls[-1])
+
+
 def fetch_day(location, day, market, client):
     base = client.base_url(NAME, DEFAULT_URL)
     stamp = f"{day:%Y%m%d}"
@@ -116,7 +170,7 @@ def fetch_day(location, day, market, client):
                       f"{base}/static-transform/csv/histRpts/rt-lmp/lmp_rt_prelim_{stamp}.csv"]
     for i, url in enumerate(candidates):
         try:
-            data = client.get(url, what=f"ISO-NE {market} {day}")
+            data = get_report(client, base, url, f"ISO-NE {market} {day}")
             break
         except PriceSourceError as exc:
             if exc.status == 404 and i + 1 < len(candidates):
