@@ -177,3 +177,44 @@ def test_ercot_document_list_has_a_cache_buster(price_server):
     get_prices("ercot", "HB_HOUSTON", "2023-08-15", markets="DA")
     lists = [p for p in price_server.hits if "IceDocListJsonWS" in p]
     assert lists and all("&_=" in p for p in lists)
+
+
+# -- alm-sheet sources check --------------------------------------------------------------
+def test_sources_check_one_line_per_source(price_server, run_cli, monkeypatch):
+    """Healthy (ERCOT), an HTML answer (ISO-NE), 429 (CAISO) and moved (NYISO: 404 everywhere)."""
+    monkeypatch.setenv("ALM_SHEET_HTTP_RETRIES", "0")
+    html = Response(200, b"<html><body>Site maintenance</body></html>", content_type="text/html")
+    price_server.routes["/isone/static-transform/csv/histRpts/da-lmp/WW_DALMP_ISO_20230815.csv"] = html
+    price_server.routes["/caiso/oasisapi/SingleZip"] = caiso_rate_limited(retry_after=0)
+    for path in [p for p in price_server.routes if p.startswith(("/nyiso/", "/nyiso-oasis/"))]:
+        del price_server.routes[path]
+    code, out, err = run_cli("sources", "check", "--date", "2023-08-15")
+    lines = out.splitlines()
+    assert code == 5 and len(lines) == 5, out
+    by_label = {l.split()[0]: l for l in lines[:4]}
+    assert by_label["ERCOT"].split()[1:3] == ["ok", "ok"] and "24 hours parsed" in by_label["ERCOT"]
+    assert by_label["ISO-NE"].split()[1:3] == ["FAIL", "HTML"]
+    assert by_label["NYISO"].split()[1:3] == ["FAIL", "moved"] and "HTTP 404" in by_label["NYISO"]
+    assert by_label["CAISO"].split()[1:3] == ["FAIL", "rate-limited"] and "429" in by_label["CAISO"]
+    assert all(" s  " in l for l in lines[:4])  # how long each took
+    assert lines[4] == ("verdict: 3 of 4 sources failing: ISO-NE (HTML), NYISO (moved), "
+                        "CAISO (rate-limited)")
+
+
+def test_sources_check_one_healthy_source(price_server, run_cli):
+    code, out, _ = run_cli("sources", "check", "--iso", "ercot", "--date", "2023-08-15")
+    assert code == 0 and out.splitlines()[-1] == "verdict: 1 source healthy"
+    code, out, _ = run_cli("sources", "check", "--iso", "caiso", "--date", "2023-08-15")
+    assert code == 0 and "CAISO   ok" in out
+
+
+def test_sources_check_unreachable(price_server, run_cli, monkeypatch):
+    monkeypatch.setenv("ALM_SHEET_HTTP_RETRIES", "0")
+    monkeypatch.setenv("ALM_SHEET_ISONE_URL", "http://127.0.0.1:9/isone")  # nothing listens there
+    code, out, _ = run_cli("sources", "check", "--iso", "isone", "--date", "2020-08-15")
+    assert code == 5 and out.splitlines()[0].split()[1:3] == ["FAIL", "unreachable"]
+
+
+def test_sources_check_bad_date(run_cli):
+    code, _, err = run_cli("sources", "check", "--date", "yesterday")
+    assert code == 2 and "--date" in err

@@ -1,4 +1,5 @@
-"""``alm-sheet fetch`` and ``alm-sheet locations``: market prices into a workbook or a CSV."""
+"""``alm-sheet fetch``, ``alm-sheet locations`` and ``alm-sheet sources check``: market prices
+into a workbook or a CSV, and a health check of the price sources."""
 
 import datetime as dt
 import sys
@@ -48,6 +49,39 @@ def register(subparsers):
     q = subparsers.add_parser("locations", help="list the hubs and zones a price source knows")
     q.add_argument("--iso", required=True, help="ercot, isone, nyiso or caiso")
     q.set_defaults(func=locations_command)
+
+    r = subparsers.add_parser("sources", help="check the price sources (network needed)")
+    rs = r.add_subparsers(dest="sources_command", metavar="ACTION")
+    rs.required = True
+    c = rs.add_parser("check", help="is each source reachable and does yesterday's DA parse?",
+                      description="Download one day of day-ahead prices from each source (no "
+                                  "cache) and print one line per source: ok/FAIL, a one-word "
+                                  "verdict, the time taken and what was read. Exit 0 when every "
+                                  "source is healthy, 5 otherwise.")
+    c.add_argument("--iso", action="append", help="only this source (repeatable; default all)")
+    c.add_argument("--date", help="the day to fetch, YYYY-MM-DD (default: yesterday, local to "
+                                  "each ISO)")
+    c.set_defaults(func=sources_check_command)
+
+
+def sources_check_command(args):
+    from ..prices.check import check_source, verdict
+    from ..prices.fetch import SOURCES
+
+    day = None
+    if args.date:
+        try:
+            day = dt.date.fromisoformat(args.date)
+        except ValueError:
+            raise InputError(f"{args.date!r} is not a date YYYY-MM-DD", where="--date") from None
+    isos = [source_module(i).NAME for i in args.iso] if args.iso else list(SOURCES)
+    results = []
+    for iso in isos:  # one line as soon as each source is done
+        results.append(check_source(iso, day))
+        print(results[-1].line(), flush=True)
+    line, code = verdict(results)
+    print(line)
+    return code
 
 
 def locations_command(args):

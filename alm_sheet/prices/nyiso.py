@@ -200,23 +200,28 @@ def fetch_day(location, day, market, client):
     base = client.base_url(NAME, DEFAULT_URL)
     folder, suffix = _FOLDER[market]
     text = where = None
+    tried = []
+    urls = [f"{base}/public/csv/{folder}/{day:%Y%m%d}{suffix}.csv"]
     if day >= OASIS_FIRST_DAY[market]:
-        url = oasis_url(client, market, day)
+        urls.insert(0, oasis_url(client, market, day))
+    for url in urls:
         try:
             text = decode(client.get(url, what=f"NYISO {market} {day}", source=NAME), url)
             where = client.urls[-1]
+            break
         except PriceSourceError as exc:
             if exc.status != 404:
                 raise
+            tried.append(url)
     if text is None:
-        url = f"{base}/public/csv/{folder}/{day:%Y%m%d}{suffix}.csv"
         try:
-            text = decode(client.get(url, what=f"NYISO {market} {day}", source=NAME), url)
-            where = client.urls[-1]
+            text, where = _from_month_zip(client, base, folder, suffix, day, market)
         except PriceSourceError as exc:
             if exc.status != 404:
                 raise
-            text, where = _from_month_zip(client, base, folder, suffix, day, market)
+            tried.append(exc.url)
+            raise PriceSourceError(f"NYISO {market} {day}: HTTP 404 for every place NYISO posts "
+                                   f"it: {', '.join(tried)}", url=exc.url, status=404) from None
     latest = _latest_rtd_end(client, day) if market == "RT" else None
     table = read_nyiso_lbmp_csv(text, market, where=where, location=location, latest_rtd_end=latest)
     rows = [r for r in table.rows() if r[0].astimezone(TIMEZONE).date() == day]
