@@ -110,9 +110,11 @@ def test_caiso_requests_are_paced(price_server, monkeypatch):
     assert len(times) == 2 and times[1] - times[0] >= 0.4
 
 
-def test_caiso_default_pace_is_5_s():
+def test_caiso_default_pace_is_5_s(monkeypatch, tmp_path):
     from alm_sheet.prices import http
 
+    monkeypatch.setenv("ALM_SHEET_CONFIG", str(tmp_path / "none.ini"))
+    monkeypatch.delenv("ALM_SHEET_HTTP_CAISO_PACE", raising=False)
     assert http.pace_s("caiso") == 5.0 and http.pace_s("ercot") == 0.0
 
 
@@ -156,6 +158,24 @@ def test_nyiso_rt_today_from_the_new_host_partial(price_server):
     assert len(table) == 14 * 12 + 7 and table.missing
     assert "missing 113 of 288 5-min intervals" in table.missing[0]
     assert max(t.replace(tzinfo=None) for t in table.interval_start) == dt.datetime(2026, 8, 15, 14, 30)
+
+
+def test_nyiso_rt_today_uses_current_csv_for_the_newest_interval(price_server, monkeypatch):
+    from alm_sheet.prices import nyiso
+
+    monkeypatch.setattr(nyiso, "_today", lambda: dt.date(2026, 8, 15))
+    table = get_prices("nyiso", "N.Y.C.", "2026-08-15", markets="RT", partial=True)
+    assert price_server.count("RT_LBMP_ZONE/CSV/current.csv") == 1
+    assert len(table) == 14 * 12 + 7 and not any("current.csv" in u for u in table.urls)
+    # current.csv one interval behind the daily file (newest ends 14:30): the daily file's
+    # 14:35 row ends off the quarter hour, so it is a dispatch, not an advisory row; the
+    # quarter-hour rows from 14:45 on are still dropped. Same result as an up-to-date current.csv.
+    lag = fixture("nyiso/oasis/RT_LBMP_ZONE/CSV/current.csv").decode().replace("14:35:00", "14:30:00")
+    price_server.routes["/nyiso-oasis/RT_LBMP_ZONE/CSV/current.csv"] = lag.encode()
+    lag = get_prices("nyiso", "N.Y.C.", "2026-08-15", markets="RT", partial=True, refresh=True)
+    ends = [(t.astimezone(dt.timezone.utc) + dt.timedelta(minutes=5)) for t in lag.interval_start]
+    assert max(ends).astimezone(nyiso.TIMEZONE).strftime("%H:%M") == "14:35"
+    assert lag.rows() == table.rows()
 
 
 # -- 7. ERCOT edge cases ------------------------------------------------------------------

@@ -19,6 +19,8 @@ Deliberate differences, each asserted below where it occurs:
   PriceSourceError with the OASIS message.
 * ERCOT RT archive (RTMLZHBSPP): gridstatus 0.37 leaves the LZEW rows under the zone's own
   name there (see test_ercot_yearly_archives); alm-sheet names them <zone>_EW.
+* CAISO 429: not compared (gridstatus sleeps and retries, then returns nothing; alm-sheet paces
+  its requests and waits as the answer asks: tests/test_prices_live.py).
 * ERCOT and ISO-NE location types (gridstatus's "Location Type" column) are not compared:
   alm-sheet has no such column.
 """

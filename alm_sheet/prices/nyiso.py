@@ -22,9 +22,10 @@ next day). Two kinds of RT rows are not 5-minute dispatch intervals:
 
 * **RTC advisory rows**: the file of a day still running ends with 15-minute Real-Time
   Commitment rows for the hours ahead (on the quarter hours after the newest RTD interval).
-  They are forecasts and are dropped: rows after the newest RTD interval of
-  ``current.csv`` when it is given, else the trailing run of at least 3 quarter-hour rows
-  15 minutes apart that starts more than 5 minutes after the row before it.
+  They are forecasts and are dropped: for today's and yesterday's file the quarter-hour rows
+  after the newest RTD interval of ``current.csv``, else (older days, or no ``current.csv``)
+  the trailing run of at least 3 quarter-hour rows 15 minutes apart that starts more than
+  5 minutes after the row before it.
 * **off-grid RTD intervals**: an extra dispatch between two 5-minute ones (e.g. 10:07:30).
   Each RTD price holds from the previous dispatch to its own (at most 5 minutes back), and
   the prices are folded onto the 5-minute grid as time-weighted means, so the 10:05-10:10
@@ -149,8 +150,10 @@ def drop_advisory(points, latest_rtd_end=None):
     """The RTD points of one zone, ``[(end_utc, price)]`` sorted, without the RTC advisory
     rows at the end (see the module docstring)."""
     if latest_rtd_end is not None:
+        # After the newest RTD interval only quarter-hour rows are advisory: a row ending off
+        # the quarter hour is a dispatch the daily file got before current.csv did.
         cut = latest_rtd_end.astimezone(UTC)
-        return [p for p in points if p[0] <= cut]
+        return [p for p in points if p[0] <= cut or p[0].minute % 15 or p[0].second]
     quarter = dt.timedelta(minutes=15)
     k = len(points)
     while k > 0 and points[k - 1][0].minute % 15 == 0 and points[k - 1][0].second == 0 and (
@@ -231,11 +234,14 @@ def fetch_day(location, day, market, client):
     return PriceTable.from_rows(rows, source=NAME, urls=[where])
 
 
+def _today():
+    return dt.datetime.now(TIMEZONE).date()
+
+
 def _latest_rtd_end(client, day):
     """The newest RTD interval end from the OASIS host's current.csv, for a day not yet
     over (its file may end with advisory rows); None for past days or when unavailable."""
-    now = dt.datetime.now(TIMEZONE)
-    if day < now.date() - dt.timedelta(days=1):
+    if day < _today() - dt.timedelta(days=1):
         return None
     base = client.base_url("nyiso_oasis", DEFAULT_OASIS_URL)
     url = f"{base}/RT_LBMP_ZONE/CSV/current.csv"
