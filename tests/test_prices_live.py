@@ -238,3 +238,21 @@ def test_sources_check_unreachable(price_server, run_cli, monkeypatch):
 def test_sources_check_bad_date(run_cli):
     code, _, err = run_cli("sources", "check", "--date", "yesterday")
     assert code == 2 and "--date" in err
+
+
+def test_sources_check_names_a_format_change(price_server, run_cli):
+    import io
+    import zipfile
+
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:  # ERCOT renamed a column
+        zf.writestr("cdr.00012331.DAMSPNP4190.csv",
+                    "DeliveryDate,HourEnding,SettlementPointName,SettlementPointPrice,DSTFlag\n"
+                    "08/15/2023,01:00,HB_HOUSTON,27.20,N\n")
+    download = price_server.routes["/ercot/misdownload/servlets/mirDownload"]
+    price_server.routes["/ercot/misdownload/servlets/mirDownload"] = (
+        lambda q: Response(200, buf.getvalue()) if q.get("doclookupId") == "929370110" else download(q))
+    code, out, _ = run_cli("sources", "check", "--iso", "ercot", "--date", "2023-08-15")
+    first = out.splitlines()[0]
+    assert code == 5 and first.split()[1:3] == ["FAIL", "format"]
+    assert "no column 'SettlementPoint' in the header" in first and "has the format changed?" in first
