@@ -37,7 +37,7 @@ import gridstatus  # noqa: E402
 import pandas as pd  # noqa: E402  (gridstatus's dependency, tests only)
 from gridstatus.base import Markets  # noqa: E402
 
-from alm_sheet.prices import get_prices  # noqa: E402
+from alm_sheet.prices import get_prices, isone  # noqa: E402
 from alm_sheet.prices._files import unzip  # noqa: E402
 from alm_sheet.prices._time import UTC  # noqa: E402
 from alm_sheet.prices.caiso import read_caiso_oasis_zip  # noqa: E402
@@ -161,7 +161,7 @@ def test_isone_rt_final(gs):
     # which the final report, unlike the preliminary one, already has.)
     from gridstatus.isone import _make_request
 
-    url = "https://www.iso-ne.com/static-transform/csv/histRpts/rt-lmp/lmp_rt_final_20200815.csv"
+    url = f"{isone.DEFAULT_URL}/static-transform/csv/histRpts/rt-lmp/lmp_rt_final_20200815.csv"
     iso = gridstatus.ISONE()
     df = iso._process_lmp(_make_request(url, skiprows=[0, 1, 2, 3, 5], verbose=False),
                           Markets.DAY_AHEAD_HOURLY, iso.default_timezone, "ALL")
