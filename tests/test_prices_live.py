@@ -188,6 +188,13 @@ def test_ercot_spring_forward_file_without_he02(price_server):
         "2024-03-10T00:00:00-06:00", "2024-03-10T01:00:00-06:00", "2024-03-10T03:00:00-05:00"]
 
 
+def test_ercot_archive_spring_forward_without_he02(price_server):
+    table = get_prices("ercot", "HB_HOUSTON", "2022-03-13", markets="DA")
+    assert len(table) == 23 and table.row_source[0] == "ERCOT_NP4-180"
+    assert [t.isoformat() for t in table.interval_start[1:3]] == [
+        "2022-03-13T01:00:00-06:00", "2022-03-13T03:00:00-05:00"]
+
+
 def test_ercot_archive_null_row_is_skipped(price_server):
     part = get_prices("ercot", "HB_NORTH", "2022-07-12", markets="RT", partial=True)
     assert len(part) == 95

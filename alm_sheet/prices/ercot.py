@@ -237,23 +237,29 @@ def _archive_sheet(ws, market, where, location):
         spec["interval"] = ["Delivery Interval"]
     idx = header_index(header, spec, where, 1)
     kind = header.index("Settlement Point Type") if "Settlement Point Type" in header else None
-    out = []
+    kept = []
+    hours = {}
     for rowno, r in enumerate(it, start=2):
         if r is None or all(v is None or str(v).strip() == "" for v in r):
             continue
         if all(r[idx[k]] is None or str(r[idx[k]]).strip() == "" for k in ("he", "interval") if k in idx):
             continue  # the archive's one row per year without hour and interval
-        name = point_name(str(r[idx["sp"]]).strip(), r[kind] if kind is not None else "")
-        if location is not None and name != location:
-            continue
         date_value = r[idx["date"]]
         date_text = (date_value.strftime("%m/%d/%Y") if isinstance(date_value, (dt.date, dt.datetime))
                      else str(date_value).strip())
         hour = _hour(r[idx["he"]] if not isinstance(r[idx["he"]], float) else int(r[idx["he"]]),
                      where, rowno)
+        hours.setdefault(date_text, set()).add(hour)
+        name = point_name(str(r[idx["sp"]]).strip(), r[kind] if kind is not None else "")
+        if location is not None and name != location:
+            continue
+        kept.append((rowno, r, date_text, hour, name))
+    out = []
+    for rowno, r, date_text, hour, name in kept:
         interval = None if market == "DA" else _hour(int(r[idx["interval"]]) if isinstance(
             r[idx["interval"]], float) else r[idx["interval"]], where, rowno)
-        _, start = _start(date_text, hour, interval, r[idx["dst"]] or "N", where, rowno)
+        _, start = _start(date_text, hour, interval, r[idx["dst"]] or "N", where, rowno,
+                          he02_absent=2 not in hours[date_text])
         out.append((start, 60 if market == "DA" else 15, market, name,
                     to_float(r[idx["price"]], where, rowno, "Settlement Point Price"),
                     "ERCOT_NP4-180" if market == "DA" else "ERCOT_NP6-785"))
