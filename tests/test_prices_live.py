@@ -135,6 +135,13 @@ def test_caiso_429_text_retry_after_5_seconds_is_honoured(price_server):
     assert len(times) == 2 and times[1] - times[0] >= 5.0
 
 
+def test_a_very_long_retry_after_is_reported_not_slept(price_server):
+    price_server.routes["/caiso/oasisapi/SingleZip"] = caiso_rate_limited(retry_after=3600)
+    with pytest.raises(PriceSourceError, match=r"HTTP 429 .*asks to retry after 3600 s"):
+        get_prices("caiso", "TH_NP15_GEN-APND", "2023-08-15", markets="DA")
+    assert price_server.count("SingleZip") == 1
+
+
 def test_caiso_real_no_data_answer(price_server):
     with pytest.raises(PriceSourceError, match=r"OASIS error 1000: No data returned"):
         get_prices("caiso", "TH_SP15_GEN-APND", "2023-08-15", markets="DA")

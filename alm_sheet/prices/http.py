@@ -8,7 +8,7 @@ Requests to one source are *paced*: at least ``pace_s(source)`` seconds between 
 two requests, process-wide (CAISO OASIS allows one request per 5 s). A 429 answer waits as
 long as its ``Retry-After`` header says (seconds or an HTTP date), else as long as its text
 says ("retry after 5 seconds", as OASIS writes it), else the source's pace (at least 1 s),
-then tries again, up to the retry count.
+then tries again, up to the retry count; a wait longer than 120 s is reported, not slept.
 
 Settings, each from an environment variable, else the ``[prices]`` section of the config
 file (see :mod:`alm_sheet.prices.config`), else the default:
@@ -39,6 +39,8 @@ RETRY_STATUS = (429, 500, 502, 503, 504)
 # Statuses urllib3 retries by itself; 429 is handled in Client.get (pace, Retry-After, text).
 _URLLIB3_RETRY = (500, 502, 503, 504)
 DEFAULT_PACE_S = {"caiso": 5.0}
+# A 429 asking for a longer wait than this is reported instead of slept through.
+MAX_RETRY_AFTER_S = 120.0
 _last_request = {}
 _pace_lock = threading.Lock()
 
@@ -92,7 +94,9 @@ def make_session(retries=None, backoff_s=None):
         backoff_factor=backoff_s,
         status_forcelist=_URLLIB3_RETRY,
         allowed_methods=frozenset({"GET"}),
-        respect_retry_after_header=True,
+        # Retry-After (429) is honoured in Client.get, with a cap; urllib3 would sleep any
+        # length it is told, and retries 429 when the header is there.
+        respect_retry_after_header=False,
         # Give back the last response so the message can name its status.
         raise_on_status=False,
     )
@@ -124,18 +128,23 @@ class Client:
         """GET ``url`` and return the body bytes (``self.content_type`` then holds the
         answer's media type). ``source`` (``ercot``, ``caiso``, ...) paces the request."""
         shown = requests.Request("GET", url, params=params).prepare().url
+        asked = ""
         for attempt in range(self.retries + 1):
             if source:
                 wait_turn(source)
             resp = self._send(url, params, shown, what, headers)
             if resp.status_code != 429 or attempt == self.retries:
                 break
-            time.sleep(retry_after_s(resp, max(1.0, pace_s(source) if source else 1.0)))
+            wait = retry_after_s(resp, max(1.0, pace_s(source) if source else 1.0))
+            if wait > MAX_RETRY_AFTER_S:
+                asked = f" (asks to retry after {wait:.0f} s)"
+                break
+            time.sleep(wait)
         self.urls.append(resp.url)
         self.fetched_at = dt.datetime.now(dt.timezone.utc)
         self.content_type = resp.headers.get("Content-Type", "").split(";")[0].strip().lower()
         if resp.status_code >= 400:
-            hint = " (still failing after retries)" if resp.status_code in RETRY_STATUS else ""
+            hint = asked or (" (still failing after retries)" if resp.status_code in RETRY_STATUS else "")
             raise PriceSourceError(
                 f"{what}: HTTP {resp.status_code} {resp.reason or ''}".rstrip()
                 + f" from {resp.url}{hint}", url=resp.url, status=resp.status_code)
