@@ -149,14 +149,17 @@ def read_comfort_profile(store, settings: Settings, per_hour: dict) -> Optional[
 
 
 def _hour_of_day_by_row(store, rows):
-    """{row k: hour of day}: the hour of its hour start in a date-time table, else k mod 24."""
-    from .sheetio import _cell, _resolve
+    """{row k: hour of day}: the hour of its hour start in a date-time table, h mod 24 for an hour
+    number h (docs/hours.md), else (no hour column filled) k mod 24."""
+    from .sheetio import _cell, _resolve, hour_of_day, hour_value
 
     ref = _resolve(store, "hour_start", required=False)
     starts = []
     if ref is not None:
         sheet, letter, r1, r2 = ref
-        starts = store.read_column(sheet, letter, r1, min(r2, r1 + rows[-1]))
+        starts = [hour_value(v) for v in store.read_column(sheet, letter, r1, min(r2, r1 + rows[-1]))]
+    if starts and all(isinstance(starts[k] if k < len(starts) else None, float) for k in rows):
+        return {k: hour_of_day(starts[k]) for k in rows}
     if not any(isinstance(v, dt.datetime) for v in starts):
         return {k: k % PROFILE_HOURS for k in rows}
     out = {}

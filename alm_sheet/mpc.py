@@ -160,7 +160,8 @@ def fill_gaps(values, max_gap_h: int, what: str, hour_label: Callable[[int], str
 
 
 def calendar(hour_start):
-    """(day index, hour of day) per hour: calendar days for datetimes, blocks of 24 otherwise."""
+    """(day index, hour of day) per hour: calendar days for datetimes; for hour numbers h the hour
+    of day h mod 24, a new day at each multiple of 24."""
     n = len(hour_start)
     if n and isinstance(hour_start[0], dt.datetime):
         dates = [h.date() for h in hour_start]
@@ -169,8 +170,9 @@ def calendar(hour_start):
             day[k] = day[k - 1] + (dates[k] != dates[k - 1])
         hod = np.array([h.hour for h in hour_start], dtype=int)
         return day, hod
-    k = np.arange(n)
-    return k // 24, k % 24
+    # An hour number h is the hour starting at h mod 24 o'clock (docs/hours.md); day 0 is the first's.
+    h = np.floor(np.asarray(hour_start, dtype=float)).astype(int) if n else np.arange(0)
+    return h // 24 - (h[0] // 24 if n else 0), h % 24
 
 
 def known_da_until(day, hod, da_publish_hour: Optional[int]):

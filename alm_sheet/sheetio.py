@@ -145,15 +145,45 @@ def read_settings(store: CellStore):
 EXCEL_SERIAL_EPOCH = dt.datetime(1899, 12, 31)  # serial 1 = 1900-01-01 (below Excel's leap-year bug)
 
 
-def _hour_value(store, value, sheet, letter, row):
-    # Hour numbers typed into a date-formatted cell arrive as dates in January 1900 (serial n) or,
-    # for 0, as the time 00:00: give them back their number.
+def hour_value(value):
+    """An hour-start cell as the planner sees it: a naive datetime, or an hour number (float).
+
+    Hour numbers typed into a date-formatted cell arrive as dates in January 1900 (serial n) or,
+    for 0, as the time 00:00: they get their number back. Anything else is returned as it is.
+    An hour number h means the hour that starts at h mod 24 o'clock (see docs/hours.md).
+    """
     if isinstance(value, dt.time) and value == dt.time(0, 0):
         return 0.0
     if isinstance(value, dt.datetime) and value < dt.datetime(1900, 3, 1):
         serial = (value - EXCEL_SERIAL_EPOCH) / dt.timedelta(days=1)
         if serial == int(serial):
             return float(serial)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def hour_of_day(value) -> int | None:
+    """Hour of day (0..23) of an hour start: a datetime's hour, or an hour number h mod 24."""
+    value = hour_value(value)
+    if isinstance(value, dt.datetime):
+        return value.hour
+    if isinstance(value, float) and math.isfinite(value):
+        return int(value) % 24
+    return None
+
+
+def hour_cells(hours) -> tuple[list, str]:
+    """(values, number format) to write an hour-start column: date-times as dates, hour numbers
+    as plain whole numbers (a date format would show 24 as 1900-01-24)."""
+    if hours and not isinstance(hours[0], dt.datetime):
+        return [int(h) if float(h).is_integer() else float(h) for h in hours], "General"
+    return list(hours), "yyyy-mm-dd hh:mm"
+
+
+def _hour_value(store, value, sheet, letter, row):
+    if isinstance(value, (dt.time, dt.datetime)) or (isinstance(value, (int, float)) and not isinstance(value, bool)):
+        value = hour_value(value)
     if isinstance(value, dt.datetime):
         return value.replace(tzinfo=None) if value.tzinfo else value
     if isinstance(value, dt.date):
@@ -352,9 +382,22 @@ def plan_store(store: CellStore, solver: str = "cbc", now: dt.datetime | None = 
         plan = make_plan(settings, hourly, solver)
     except InfeasibleError as exc:
         raise InfeasibleError(f"{store.label}: {exc}") from None
+    _show_hour_numbers(store, hourly.hour_start)
     stamp = (now or dt.datetime.now()).strftime("%Y-%m-%d %H:%M:%S")
     write_plan(store, plan, hourly, stamp, digest=inputs_digest(settings, hourly))
     return plan
+
+
+def _show_hour_numbers(store: CellStore, hours):
+    """Hour numbers typed into the template's date-formatted cells show as 1899-12-30 00:00,
+    1900-01-01 00:00, ...: give those cells a number format (same values, so the same plan)."""
+    if not hours or isinstance(hours[0], dt.datetime):
+        return
+    sheet, letter, r1, _ = _resolve(store, "hour_start")
+    raw = store.read_column(sheet, letter, r1, r1 + len(hours) - 1)
+    if any(isinstance(v, (dt.datetime, dt.time)) for v in raw):
+        values, fmt = hour_cells(hours)
+        store.write_column(sheet, letter, r1, values, fmt)
 
 
 def plan_is_current(store: CellStore) -> str | None:
@@ -388,7 +431,7 @@ def write_plan(store: CellStore, plan: Plan, hourly: HourlyInputs, solved_at: st
     store.clear(sheet, letters, first, stale_last)
 
     price_in_unit = list(np.asarray(hourly.price_da, dtype=float))
-    hours = list(hourly.hour_start)
+    hours, hour_format = hour_cells(list(hourly.hour_start))
     columns = {
         "result_hour_start": hours,
         "result_price": price_in_unit,
@@ -404,7 +447,8 @@ def write_plan(store: CellStore, plan: Plan, hourly: HourlyInputs, solved_at: st
     }
     for out in C.RESULT_COLUMNS:
         if out.name in columns:
-            store.write_column(sheet, out.letter, first, columns[out.name], out.number_format)
+            fmt = hour_format if out.name == "result_hour_start" else out.number_format
+            store.write_column(sheet, out.letter, first, columns[out.name], fmt)
     power_el = C.RESULT_BY_NAME["power_elastic_kw"].letter
     power_in = C.RESULT_BY_NAME["power_inelastic_kw"].letter
     for name, power_letter in (("cost_elastic_hour", power_el), ("cost_inelastic_hour", power_in)):

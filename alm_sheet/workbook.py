@@ -76,6 +76,7 @@ class OpenpyxlStore:
         self.label = label
         self._path = path
         self._cached = None  # data_only copy, loaded only if an input cell holds a formula
+        self._formulas = None
 
     def name_ref(self, name):
         defn = self.wb.defined_names.get(name)
@@ -99,21 +100,20 @@ class OpenpyxlStore:
         return values
 
     def _computed(self, sheet, letter, first_row, values):
-        """Replace formulas by the results the spreadsheet app stored with them."""
+        """Replace formulas by the results the spreadsheet app stored with them, or, when there is
+        none (openpyxl drops them when it saves, so after every in-place run), by the formula
+        computed with the `formulas` engine (:mod:`alm_sheet.formula_cells`)."""
+        if self._formulas is None:
+            from .formula_cells import FormulaCells
+
+            self._formulas = FormulaCells(self.wb, self._data_only, self.label)
+        return [self._formulas.value(sheet, f"{letter}{first_row + k}") if isinstance(v, str) and v.startswith("=")
+                else v for k, v in enumerate(values)]
+
+    def _data_only(self):
         if self._cached is None:
             self._cached = open_workbook(self._path, data_only=True)
-        ws = self._cached[sheet]
-        out = []
-        for k, v in enumerate(values):
-            if isinstance(v, str) and v.startswith("="):
-                cached = ws[f"{letter}{first_row + k}"].value
-                if cached is None:
-                    raise InputError(
-                        "holds a formula without a stored result; open and save the workbook in a spreadsheet "
-                        "app first, or type the value", where=f"{self.label}: {sheet}!{letter}{first_row + k}")
-                v = cached
-            out.append(v)
-        return out
+        return self._cached
 
     def write_column(self, sheet, letter, first_row, values, number_format=None, formula=False):
         ws = self.wb[sheet]
@@ -248,9 +248,11 @@ def add_result_charts(wb, n_hours):
     cats = Reference(ws, min_col=col_index("A"), min_row=first, max_row=last)
     R = C.RESULT_BY_NAME
 
+    x_format = _hour_axis_format(ws, first, last)
+
     def chart(title, y_title, names, anchor, y_min=None):
         made = line_chart(ws, title, y_title, [col_index(R[n].letter) for n in names], header, last, cats,
-                          x_format="hh:mm", y_min=y_min)
+                          x_format=x_format, y_min=y_min)
         ws.add_chart(made, anchor)
         return made
 
@@ -259,6 +261,17 @@ def add_result_charts(wb, n_hours):
           ["temp_elastic_f", "temp_inelastic_f", "result_comfort_min_f", "result_comfort_max_f"], "O19")
     power = chart("Elastic power against price (Fig. 5)", "kW", ["power_elastic_kw"], "O35", 0)
     add_secondary_axis(power, ws, [col_index(R["result_price"].letter)], header, last, "Price")
+
+
+def _hour_axis_format(ws, first, last):
+    """Category-axis format: hh:mm for one day of date-times, the date too for several days, and
+    plain numbers for a table of hour numbers (a date format shows them as 1899-12-30 ...)."""
+    start, end = ws.cell(first, 1).value, ws.cell(last, 1).value
+    if isinstance(start, dt.datetime):
+        return "hh:mm" if not isinstance(end, dt.datetime) or end.date() == start.date() else "mm-dd hh:mm"
+    if isinstance(start, (int, float)) and not isinstance(start, bool):
+        return "General"
+    return "hh:mm"
 
 
 # --------------------------------------------------------------------------- template

@@ -44,9 +44,9 @@ def test_long_plan_pushes_a_window_and_names_it(week_books, vboard, run_cli):
     week, _ = week_books
     levels = read_named_values(week, "level_elastic")
     code, out, err = run_cli("push", week, "--port", vboard.port, "--code", CODE,
-                             "--from-hour", 24, "--hours", 12)
+                             "--from-hour", 24, "--hours", 12, "--no-activate")
     assert code == 0, err
-    assert "pushed 12 h from" in out and f"({week}, hours 24..35 of 168 = 2023-08-11 00:00 on)" in out
+    assert "pushed 12 h from 00:00" in out  # row 24 is 2023-08-11 00:00: it keeps its hour of day and f"({week}, hours 24..35 of 168 = 2023-08-11 00:00 on)" in out
     with BoardClient(vboard.port) as board:
         assert board.read_schedule()[1] == levels[24:36]
     # Default: the plan does not cover now, so 48 hours from its first row at now's hour of day.
@@ -146,7 +146,7 @@ def test_mpc_levels_are_pushed_on_request(week_books, vboard, run_cli):
     code, out, err = run_cli("push", day_mpc, "--port", vboard.port, "--code", CODE)
     assert code == 2 and "--levels-name mpc_level" in err and str(day_mpc) in err
     code, out, err = run_cli("push", day_mpc, "--port", vboard.port, "--code", CODE, "--levels-name", "mpc_level",
-                             "--from-hour", 100, "--hours", 5)
+                             "--from-hour", 100, "--hours", 5, "--no-activate")
     assert code == 0, err
     with BoardClient(vboard.port) as board:
         assert board.read_schedule()[1] == read_named_values(day_mpc, "mpc_level")[100:105]

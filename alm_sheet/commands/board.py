@@ -75,7 +75,7 @@ def _stored_levels(store, label, levels_name):
     sheet's hours/prices equal to it (and not marked stale by ``fetch --into``).
     """
     from ..prices.into import STALE_PREFIX, results_status
-    from ..sheetio import read_output_column
+    from ..sheetio import hour_value, read_output_column
 
     mpc = levels_name == "mpc_level"
     run = "mpc" if mpc else "optimize"
@@ -101,8 +101,8 @@ def _stored_levels(store, label, levels_name):
     hours_name, price_name = ("mpc_hour_start", "mpc_price_da") if mpc else ("result_hour_start", "result_price")
     hours = read_output_column(store, hours_name) if store.name_ref(hours_name) else [None] * len(values)
     if store.name_ref(price_name) and store.name_ref("price_da_per_mwh"):
-        planned = [list(hours), list(read_output_column(store, price_name))]
-        current = [list(read_output_column(store, n)[:len(values)]) for n in ("hour_start", "price_da_per_mwh")]
+        planned = _plan_keys(hours, read_output_column(store, price_name))
+        current = _plan_keys(*(read_output_column(store, n)[:len(values)] for n in ("hour_start", "price_da_per_mwh")))
         if planned != current:
             raise InputError(f"the {'MPC' if mpc else 'Results'} plan is for other hours or prices than the "
                              f"Hourly table (edited since?): run 'alm-sheet {run}' on it and push again", where=label)
@@ -112,30 +112,52 @@ def _stored_levels(store, label, levels_name):
             raise InputError(f"level {v!r} of hour {k} ({levels_name}) is not a whole number 0..20: "
                              f"run 'alm-sheet {run}' on it again", where=label)
         levels.append(int(v))
-    return levels, list(hours)
+    return levels, [hour_value(h) for h in hours]
+
+
+def _plan_keys(hours, prices):
+    """Hours and prices as a plan check compares them: hour numbers as numbers however the cell
+    shows them (a date format turns 24 into 1900-01-24), prices to 10 significant digits (what a
+    save by openpyxl or a spreadsheet app keeps)."""
+    from ..sheetio import hour_value
+
+    def price(v):
+        return f"{v:.10g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+
+    return [hour_value(h) for h in hours], [price(v) for v in prices]
 
 
 def _window(levels, hours, args, label, now):
-    """(first row, count, note) of the hours to push: --from-hour/--hours, else from the hour
-    that contains ``now``. A plan that does not cover now (a day planned in advance, a sample)
-    starts at its first row of the same clock hour (the hour --start-hour gives, else now's):
-    its levels keep their hours of day; ``note`` then says so. Up to 48 hours."""
+    """(first row, count, start hour, note) of the hours to push.
+
+    --from-hour K sends row K first, at the hour of day of row K (a date-time's hour, or h mod 24
+    for an hour number h: docs/hours.md), so every level keeps the table's hour; rows that do not
+    include now's hour of day cannot run now and are refused unless --no-activate (or --start-hour,
+    which moves them). Without it, the rows from the hour that contains ``now``; a plan that does
+    not cover now (a day planned in advance, a sample, hour numbers) starts at its first row of the
+    same clock hour (the hour --start-hour gives, else now's): its levels keep their hours of day;
+    ``note`` then says so. Up to 48 hours."""
     from ..board.protocol import MAX_HOURS
+    from ..sheetio import hour_of_day
 
     n = len(levels)
     note = None
+    start = args.start_hour
     if args.start_hour is not None and not 0 <= args.start_hour <= 23:
         raise InputError(f"start hour {args.start_hour} is outside 0..23", where="--start-hour")
+    numbered = bool(hours) and all(isinstance(h, float) for h in hours)
     if args.from_hour is not None:
         first = args.from_hour
         if not 0 <= first < n:
             raise InputError(f"--from-hour {first} is outside the plan's {n} hours (0..{n - 1})", where=label)
+        if start is None and first < len(hours) and hour_of_day(hours[first]) is not None:
+            start = hour_of_day(hours[first])
     else:
         hour_now = now.replace(minute=0, second=0, microsecond=0)
         first = next((k for k, h in enumerate(hours) if h == hour_now), None)
         dated = [h for h in hours if isinstance(h, dt.datetime)]
+        clock = now.hour if args.start_hour is None else args.start_hour
         if first is None and dated and len(dated) == n:
-            clock = now.hour if args.start_hour is None else args.start_hour
             first = next((k for k, h in enumerate(hours) if h.hour == clock), None)
             days = f"{dated[0]:%Y-%m-%d}" + (f" to {dated[-1]:%Y-%m-%d}" if dated[-1].date() != dated[0].date() else "")
             if first is None:
@@ -144,6 +166,15 @@ def _window(levels, hours, args, label, now):
                                  where=label)
             note = (f"the plan is for {days} and does not cover now: row {first} ({hours[first]:%Y-%m-%d %H:%M}) "
                     f"starts at {clock:02d}:00, so each level keeps its hour of day (--from-hour picks another row)")
+        elif first is None and numbered and len(hours) == n:
+            first = next((k for k, h in enumerate(hours) if hour_of_day(h) == clock), None)
+            if first is None:
+                raise InputError(f"the plan's hour numbers ({hours[0]:g} to {hours[-1]:g}) have no row at "
+                                 f"{clock:02d}:00 (hour h is h mod 24 o'clock): pick one with --from-hour",
+                                 where=label)
+            note = (f"the plan's hours are hour numbers (hour h starts at h mod 24 o'clock): row {first} "
+                    f"(hour {hours[first]:g}) starts at {clock:02d}:00, so each level keeps its hour of day "
+                    f"(--from-hour picks another row)")
         first = first or 0
     if args.hours is not None:
         count = args.hours
@@ -154,7 +185,13 @@ def _window(levels, hours, args, label, now):
                              f"(at most {n - first} from there)", where=label)
     else:
         count = min(MAX_HOURS, n - first)
-    return first, count, note
+    if start is not None and args.start_hour is None and not args.no_activate and (now.hour - start) % 24 >= count:
+        last = (start + count - 1) % 24
+        raise InputError(f"rows {first}..{first + count - 1} run {start:02d}:00..{last:02d}:00 (the table's hours) "
+                         f"and do not include now ({now.hour:02d}:00), so the board would have nothing to run: add "
+                         f"--no-activate to load them for later, or --start-hour {now.hour} to run them from now",
+                         where=label)
+    return first, count, start, note
 
 
 def cmd_push(args):
@@ -174,13 +211,13 @@ def cmd_push(args):
 
         label = str(args.workbook)
         levels, hours = _stored_levels(_store(args.workbook), label, args.levels_name)
-    first, count, note = _window(levels, hours, args, label, now)
+    first, count, start, note = _window(levels, hours, args, label, now)
     window = levels[first:first + count]
     code = _code(args.code)
     with _client(args) as board:
-        st = board.push_schedule(window, start_hour=args.start_hour, code=code, now=now,
+        st = board.push_schedule(window, start_hour=start, code=code, now=now,
                                  activate=not args.no_activate)
-    start = now.hour if args.start_hour is None else args.start_hour
+    start = now.hour if start is None else start
     part = ""
     if count < len(levels):
         part = f", hours {first}..{first + count - 1} of {len(levels)}"
@@ -269,8 +306,9 @@ def register(subparsers):
     p.add_argument("--levels-name", default="level_elastic", choices=("level_elastic", "mpc_level"),
                    help="which levels of the workbook: level_elastic (optimize, default) or mpc_level (mpc)")
     p.add_argument("--from-hour", type=int, metavar="K",
-                   help="first hour of the plan to send, 0 = its first row (default: the hour of now "
-                        "when the plan covers it, else its first row at now's hour of day)")
+                   help="first row of the plan to send, 0 = its first row; it runs at its own hour of day "
+                        "(default: the hour of now when the plan covers it, else its first row at now's hour "
+                        "of day)")
     p.add_argument("--hours", type=int, metavar="N", help="how many hours to send, 1..48 (default: up to 48)")
     p.add_argument("--start-hour", type=int, help="hour of day of the first level (default: now)")
     p.add_argument("--no-activate", action="store_true", help="load only; leave the board's mode as it is")
