@@ -108,46 +108,136 @@ def solve_power(settings: Settings, price_per_mwh, t_out_f, comfort_min_f, comfo
 
 def explain_discomfort(settings: Settings, hourly: HourlyInputs, power_kw, temp_f, price_per_mwh):
     """One sentence per hour saying why T(k+1) is outside the zone ('' when it is inside)."""
+    return [text for _kind, text in _explanations(settings, hourly, power_kw, temp_f, price_per_mwh)]
+
+
+def _explanations(settings: Settings, hourly: HourlyInputs, power_kw, temp_f, price_per_mwh):
+    """(cause, sentence) per hour; cause is '' inside the zone.
+
+    The unit can hold the zone's edge in hour k when its steady temperature Td(k) + γ·P does
+    (Td = β·Tout + g, the driving temperature): above the zone with Pmax running, the cause is then
+    the temperature the hour starts from (a warm start, or a room still cooling down), not Tout.
+    """
+    from .thermal import driving_temperature_f
+
+    s = settings
     notes = []
-    p_prev = settings.p_initial_kw
-    floor = settings.part_load_floor_kw if settings.min_part_load > 0 else None
-    lower = 0.0 if floor is not None else settings.p_min_kw
-    ramp = settings.ramp_kw_per_h
-    for k in range(len(power_kw)):
+    p_prev = s.p_initial_kw
+    floor = s.part_load_floor_kw if s.min_part_load > 0 else None
+    lower = 0.0 if floor is not None else s.p_min_kw
+    ramp = s.ramp_kw_per_h
+    n = len(power_kw)
+    gain = getattr(hourly, "heat_gain_f", None)
+    drive = np.broadcast_to(driving_temperature_f(np.asarray(hourly.t_out_f, dtype=float),
+                                                  getattr(s, "outdoor_coupling", 1.0),
+                                                  s.heat_gain_f if gain is None else gain), (n,))
+    his = np.asarray(hourly.comfort_max_f, dtype=float)
+    above = np.asarray(temp_f) > his + TOL
+    for k in range(n):
         p, t = power_kw[k], temp_f[k]
+        t_start = s.t_initial_f if k == 0 else temp_f[k - 1]
         lo, hi = hourly.comfort_min_f[k], hourly.comfort_max_f[k]
         t_out = hourly.t_out_f[k]
         label = hourly.hour_label(k)
-        note = ""
+        kind, note = "", ""
         if t > hi + TOL:
-            if p >= settings.p_max_kw - TOL:
-                note = (f"{label}: Tout {t_out:g} °F needs more than Pmax {settings.p_max_kw:g} kW "
-                        f"to stay below {hi:g} °F")
+            if p >= s.p_max_kw - TOL:
+                if drive[k] + s.gamma_f_per_kw * s.p_max_kw <= hi + TOL and t_start > hi + TOL:
+                    if all(temp_f[j] > hourly.comfort_max_f[j] + TOL for j in range(k)):
+                        kind = "warm start"
+                        note = (f"{label}: the room starts at {s.t_initial_f:g} °F (t_initial_f), above {hi:g} °F, "
+                                f"and Pmax {s.p_max_kw:g} kW cannot bring it down sooner")
+                    else:
+                        kind = "still warm"
+                        note = (f"{label}: still cooling down at Pmax {s.p_max_kw:g} kW from the hours before "
+                                f"({t_start:.2f} °F at the start of the hour)")
+                else:
+                    kind = "pmax"
+                    note = (f"{label}: Tout {t_out:g} °F needs more than Pmax {s.p_max_kw:g} kW "
+                            f"to stay below {hi:g} °F")
             elif ramp is not None and p_prev is not None and p >= p_prev + ramp - TOL:
+                kind = "ramp up"
                 note = (f"{label}: the ramp limit ({ramp:g} kW/h) keeps the unit from cooling fast enough "
                         f"to stay below {hi:g} °F")
             else:
+                kind = "price high"
                 note = (f"{label}: {t - hi:.2f} °F above {hi:g} °F because cooling at {price_per_mwh[k]:g} $/MWh "
-                        f"costs more than the discomfort penalty ({settings.discomfort_penalty_per_f_h:g} $/°F·h)")
+                        f"costs more than the discomfort penalty ({s.discomfort_penalty_per_f_h:g} $/°F·h)")
         elif t < lo - TOL:
+            later = np.flatnonzero(above[k + 1:]) + k + 1
             if p <= lower + TOL:
-                if lower == 0.0:
+                if drive[k] + s.gamma_f_per_kw * lower >= lo - TOL and t_start < lo - TOL:
+                    if all(temp_f[j] < hourly.comfort_min_f[j] - TOL for j in range(k)):
+                        kind = "cold start"
+                        note = (f"{label}: the room starts at {s.t_initial_f:g} °F (t_initial_f), below {lo:g} °F, "
+                                f"and warms up only at the pace of the room's inertia")
+                    else:
+                        kind = "still cold"
+                        note = (f"{label}: still warming up from the hours before ({t_start:.2f} °F at the start "
+                                f"of the hour; an AC cannot heat)")
+                elif lower == 0.0:
+                    kind = "cold outside"
                     note = f"{label}: too cold outside (Tout {t_out:g} °F), an AC cannot heat to stay above {lo:g} °F"
                 else:
+                    kind = "pmin"
                     note = (f"{label}: even the minimum power Pmin {lower:g} kW cools below {lo:g} °F "
                             f"(Tout {t_out:g} °F)")
             elif floor is not None and abs(p - floor) <= TOL:
+                kind = "part load"
                 note = (f"{label}: the minimum part load ({floor:g} kW) cools below {lo:g} °F, and switching off "
                         f"would cost more comfort later")
             elif ramp is not None and p_prev is not None and p <= p_prev - ramp + TOL:
+                kind = "ramp down"
                 note = (f"{label}: the ramp limit ({ramp:g} kW/h) keeps the unit from slowing down fast enough "
                         f"to stay above {lo:g} °F")
-            else:
+            elif later.size:
+                kind = "pre-cool"
+                span = f"hour {later[0]}" if later.size == 1 else f"hours {later[0]} to {later[-1]}"
+                note = (f"{label}: {lo - t:.2f} °F below {lo:g} °F: pre-cooling for {span}, which the unit "
+                        f"cannot keep below {his[later[0]]:g} °F (a cooler room there costs less discomfort)")
+            elif price_per_mwh[k] < 0:
+                kind = "price negative"
                 note = (f"{label}: {lo - t:.2f} °F below {lo:g} °F because running at {price_per_mwh[k]:g} $/MWh "
-                        f"pays more than the discomfort penalty ({settings.discomfort_penalty_per_f_h:g} $/°F·h)")
-        notes.append(note)
+                        f"pays more than the discomfort penalty ({s.discomfort_penalty_per_f_h:g} $/°F·h)")
+            else:
+                kind = "pre-cool price"
+                note = (f"{label}: {lo - t:.2f} °F below {lo:g} °F: cooling now at {price_per_mwh[k]:g} $/MWh "
+                        f"saves more on later, dearer hours than the discomfort penalty "
+                        f"({s.discomfort_penalty_per_f_h:g} $/°F·h) costs")
+        notes.append((kind, note))
         p_prev = p
     return notes
+
+
+def group_reasons(hourly: HourlyInputs, explanations, limit=4) -> str:
+    """The causes of a day, consecutive hours of one cause in one clause ('hours 15 to 19 (...): ...')."""
+    runs = []
+    for k, (kind, text) in enumerate(explanations):
+        if not kind or kind == "pre-cool":  # a consequence of the hours it prepares for, not a cause
+            continue
+        if runs and runs[-1][0] == kind and runs[-1][2] == k - 1:
+            runs[-1][2] = k
+        else:
+            runs.append([kind, k, k, text])
+    clauses = []
+    for kind, first, last, text in runs:
+        if first == last:
+            clauses.append(text)
+            continue
+        a, b = hourly.hour_start[first], hourly.hour_start[last]
+        when = ""
+        if hasattr(a, "strftime") and hasattr(b, "strftime"):
+            when = f" ({a:%Y-%m-%d %H:%M} to {b:%H:%M})" if a.date() == b.date() else \
+                f" ({a:%Y-%m-%d %H:%M} to {b:%Y-%m-%d %H:%M})"
+        reason = text.split(": ", 1)[1] if ": " in text else text
+        t_out = hourly.t_out_f[first:last + 1]
+        if kind in ("pmax", "cold outside", "pmin") and min(t_out) != max(t_out):
+            # One clause for hours at different outdoor temperatures: name the extreme one.
+            shown_t = f"up to {max(t_out):g}" if kind == "pmax" else f"down to {min(t_out):g}"
+            reason = reason.replace(f"Tout {t_out[0]:g} °F", f"Tout {shown_t} °F", 1)
+        clauses.append(f"hours {first} to {last}{when}: {reason}")
+    shown = "; ".join(clauses[:limit])
+    return shown + (f"; and {len(clauses) - limit} more" if len(clauses) > limit else "")
 
 
 def _clean(discomfort):
@@ -171,8 +261,7 @@ def make_plan(settings: Settings, hourly: HourlyInputs, solver: str = "cbc") -> 
         soft = s.with_values(comfort_mode="soft")
         power, _ = solve_power(soft, price, hourly.t_out_f, hourly.comfort_min_f, hourly.comfort_max_f, solver)
         temps = simulate_temperature_f(s.t_initial_f, hourly.t_out_f, power, s.epsilon, s.gamma_f_per_kw)
-        reasons = [n for n in explain_discomfort(soft, hourly, power, temps, price) if n]
-        shown = "; ".join(reasons[:4]) + (f"; and {len(reasons) - 4} more hours" if len(reasons) > 4 else "")
+        shown = group_reasons(hourly, _explanations(soft, hourly, power, temps, price))
         raise InfeasibleError(f"the comfort zone cannot be kept (comfort_mode is 'hard'): {shown}") from None
 
     temp = simulate_temperature_f(s.t_initial_f, hourly.t_out_f, power, s.epsilon, s.gamma_f_per_kw)

@@ -151,7 +151,7 @@ def test_low_penalty_trades_comfort_for_money_and_says_so():
 
 def test_hard_comfort_infeasible_is_a_clear_error():
     s = Settings(comfort_mode="hard")
-    with pytest.raises(InfeasibleError, match=r"cannot be kept.*hour 0: too cold outside \(Tout 50 °F\)"):
+    with pytest.raises(InfeasibleError, match=r"cannot be kept.*hours 0 to 2: too cold outside \(Tout 50 °F\)"):
         make_plan(s, hourly([30.0] * 3, [50.0] * 3, s))
     ok = make_plan(s, hourly([30.0] * 3, [85.0] * 3, s))
     assert ok.discomfort_f_h == 0.0
