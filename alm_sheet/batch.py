@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -53,14 +53,22 @@ def run_batch(jobs_list, solver="cbc", jobs=None, progress=True):
                 bar.update()
         else:
             pool = ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_sigint)
+            # At most one workbook per worker is handed to the pool: a submitted task is queued in
+            # the pool's call queue, where Ctrl-C can no longer cancel it.
+            waiting = list(jobs_list)
+            running = {}
             try:
-                futures = {pool.submit(optimize_one, s, t, solver): s for s, t in jobs_list}
-                for future in as_completed(futures):
-                    rows[futures[future]] = future.result()
-                    bar.update()
+                while waiting or running:
+                    while waiting and len(running) < jobs:
+                        source, target = waiting.pop(0)
+                        running[pool.submit(optimize_one, source, target, solver)] = source
+                    done, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        rows[running.pop(future)] = future.result()
+                        bar.update()
             except KeyboardInterrupt:
                 pool.shutdown(wait=True, cancel_futures=True)
-                for future, source in futures.items():
+                for future, source in running.items():
                     if future.done() and not future.cancelled() and source not in rows:
                         rows[source] = future.result()
                 raise
