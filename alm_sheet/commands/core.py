@@ -29,7 +29,9 @@ def register(subparsers):
     p.add_argument("path", help="the workbook")
     p.add_argument("-o", "--output", help="report file (.png or .pdf); default: next to the workbook")
     p.add_argument("--format", choices=("png", "pdf"), help="report format (default: from -o, else png)")
-    p.add_argument("--solver", choices=SOLVERS, default="cbc")
+    p.add_argument("--solver", choices=SOLVERS, default="cbc",
+                   help="solver for a plan made for the report, used only when the workbook has no current "
+                        "plan (default: cbc)")
     p.set_defaults(func=cmd_report)
 
 
@@ -128,7 +130,6 @@ def cmd_optimize(args):
 
 
 def cmd_report(args):
-    from ..plan import make_plan
     from ..report import render_report
     from ..workbook import read_workbook
 
@@ -140,12 +141,28 @@ def cmd_report(args):
         raise InputError(f"the report is a .png or .pdf, not .{fmt}", where=args.output)
     target = Path(args.output) if args.output else source.with_suffix(f".report.{fmt}")
     check_output(target, inputs=[source], suffixes=(f".{fmt}",), what="report")
+    from ..stored_plan import read_stored_plan, stored_plan_status
+    from ..workbook import _store
+
+    store = _store(source)
     settings, hourly, info = read_workbook(source)
-    try:
-        plan = make_plan(settings, hourly, args.solver)
-    except InfeasibleError as exc:
-        raise InfeasibleError(f"{source}: {exc}") from None
+    why, shown = stored_plan_status(store)
     title = f"alm-sheet report: {source.name}" + (f" ({info['location']})" if info.get("location") else "")
+    if why is None:
+        plan = read_stored_plan(store, settings, hourly)  # what the Results say, not a new solve
+    else:
+        from .. import plan as planning
+
+        try:
+            plan = planning.make_plan(settings, hourly, args.solver)
+        except InfeasibleError as exc:
+            raise InfeasibleError(f"{source}: {exc}") from None
+        title += "\nnot the workbook's Results: a plan made for this report (run 'alm-sheet optimize')"
+        why = why.removeprefix("stale:").split("; run 'alm-sheet", 1)[0].strip()
+        costs = f"the Results show {shown}, this report shows ${plan.cost_elastic:,.2f} from" if shown else \
+            "the report shows"
+        print(f"alm-sheet: note: {source}: {why}: {costs} a plan made for it, not in the workbook (run "
+              f"'alm-sheet optimize' to update the workbook)", file=sys.stderr)
     render_report(plan, hourly.hour_start, title, target, fmt)
     print(f"wrote {target}")
     return 0
