@@ -112,6 +112,9 @@ def _solve_cbc(lp: LinearProgram, time_limit_s, start=None):
         prob.solve(cmd)
     except pulp.PulpSolverError as exc:
         raise SolverError(f"CBC failed: {exc}") from exc
+    except OSError as exc:  # CBC talks through files in the temp folder: a full disk ends here
+        raise SolverError(f"CBC cannot write its files in the temp folder ({exc.strerror or exc}); free some "
+                          f"space there or use --solver highs") from None
     status = pulp.LpStatus[prob.status]
     if status != OPTIMAL:
         return Solution(INFEASIBLE if status == "Infeasible" else status, None, None, "cbc")

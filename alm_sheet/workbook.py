@@ -157,9 +157,38 @@ def _store(path, wb=None):
 
 
 def save_workbook(wb, target):
-    """Save atomically (temp file in the target's folder, renamed on success)."""
+    """Save atomically (temp file in the target's folder, renamed on success).
+
+    The zip is built in memory and written in one go: a zip file open on a disk that fills up
+    fails a second time when it is garbage-collected ('Exception ignored in ZipFile.__del__').
+    """
+    import gc
+    import sys
+
+    from lxml.etree import SerialisationError
+
+    from .atomic import OutputError
+
+    buffer = io.BytesIO()
+    reason = None
+    hook = sys.unraisablehook
+    # openpyxl writes each sheet to a temp file first; when that disk is full, the half-closed
+    # writers fail again when collected: keep those echoes quiet, the error below says it once.
+    sys.unraisablehook = lambda unraisable: None
+    try:
+        wb.save(buffer)
+    except (OSError, SerialisationError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+    finally:
+        if reason is not None:
+            gc.collect()  # the failed writers, now that no traceback holds them
+        sys.unraisablehook = hook
+    if reason is not None:
+        raise OutputError(f"cannot write here: no room for the workbook's temporary files ({reason})",
+                          where=str(target))
     with atomic_path(target) as tmp:
-        wb.save(tmp)
+        with open(tmp, "wb") as fh:
+            fh.write(buffer.getbuffer())
 
 
 def normalize_zip(data: bytes, fixed_core_time: bool = False) -> bytes:
