@@ -25,6 +25,19 @@ def _check_parents(target):
             return
 
 
+def same_file(a, b) -> bool:
+    """Whether two paths name one file (the same path, or links to one file)."""
+    a, b = Path(a), Path(b)
+    return (a.exists() and b.exists() and os.path.samefile(a, b)) or a.resolve() == b.resolve()
+
+
+def refuse_in_place_copy(source, target, option="-o/--out-dir"):
+    """An explicit output that is the input itself: refused (in place is what no option does)."""
+    if same_file(source, target):
+        raise OutputError(f"the output would overwrite the input {source}: leave out {option} to write into "
+                          f"it in place", where=str(target))
+
+
 def check_output(target, inputs=(), suffixes=None, what="output"):
     """Refuse an output path before any work is done.
 

@@ -378,7 +378,7 @@ def test_missing_file_and_hard_mode_infeasible(tmp_path, run_cli):
     wb.save(path)
     code, _, err = run_cli("optimize", path, "-o", tmp_path / "out.xlsx")
     assert code == 3
-    assert "the comfort zone cannot be kept (comfort_mode is 'hard'): hour 1 (2023-08-15 01:00): too cold" in err
+    assert "the comfort zone cannot be kept (comfort_mode is 'hard'): hours 1 to 23 (2023-08-15 01:00 to 23:00): too cold" in err
     assert not (tmp_path / "out.xlsx").exists()
 
 

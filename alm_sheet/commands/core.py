@@ -66,7 +66,7 @@ WORKBOOK_SUFFIXES = (".xlsx", ".xlsm")
 
 
 def _targets(args):
-    from ..atomic import check_output
+    from ..atomic import check_output, refuse_in_place_copy
     from ..workbook import open_workbook
 
     paths = [Path(p) for p in args.paths]
@@ -95,6 +95,8 @@ def _targets(args):
     else:
         pairs = [(p, p) for p in paths]
     for source, target in pairs:
+        if args.output or args.out_dir:
+            refuse_in_place_copy(source, target, "-o" if args.output else "--out-dir")
         if source.suffix.lower() not in WORKBOOK_SUFFIXES:
             open_workbook(source)  # says what the file is (a Calc .ods, not a workbook, missing, ...)
         # Same kind of file as the input: an .xlsm's VBA project cannot live in an .xlsx.

@@ -78,6 +78,9 @@ def cmd_mpc(args):
     from ..mpc_sheet import mpc_workbook
 
     if args.output:
+        from ..atomic import refuse_in_place_copy
+
+        refuse_in_place_copy(args.path, args.output, "-o")
         # The copy keeps the input's kind: an .xlsm's macros in a file named .xlsx will not open.
         kind = Path(args.path).suffix.lower()
         check_output(args.output, suffixes=(kind,) if kind in (".xlsx", ".xlsm") else (".xlsx", ".xlsm"),
