@@ -43,6 +43,10 @@ def register(subparsers):
     p.add_argument("--reuse-by-hour", action="store_true",
                    help="--into: for fetched hours not in the table, copy the outdoor temperature "
                         "and comfort limits of the same clock hour instead of clearing them")
+    p.add_argument("--max-gap", type=int, default=3, metavar="H",
+                   help="--into: real-time hours missing in runs of at most H hours between two known "
+                        "ones are left empty for 'alm-sheet mpc' to interpolate, as it does (default 3; "
+                        "day-ahead prices must be complete)")
     p.set_defaults(func=fetch_command)
 
     q = subparsers.add_parser("locations", help="list the hubs and zones a price source knows")
@@ -62,6 +66,8 @@ def fetch_command(args):
         args.output = None  # "-o -" is standard output, as without -o
     if args.days < 1:
         raise InputError(f"must be at least 1, not {args.days}", where="--days")
+    if args.max_gap < 0:
+        raise InputError(f"must be 0 or more hours, not {args.max_gap}", where="--max-gap")
     if args.into:
         check_output(args.into, inputs=[args.file] if args.file else (), suffixes=(".xlsx", ".xlsm"),
                      what="workbook (--into)")
@@ -112,7 +118,8 @@ def fetch_command(args):
     hourly = table.to_hourly()
     if args.into:
         try:
-            columns = hourly_columns(hourly, markets, location or "local", tz)
+            columns = hourly_columns(hourly, markets, location or "local", tz, max_gap_h=args.max_gap,
+                                     notes=(gap_notes := []))
         except PriceSourceError as exc:
             if args.iso:
                 raise
@@ -125,7 +132,7 @@ def fetch_command(args):
         hours = columns["hour_start"]
         say(f"wrote {len(hours)} h ({hours[0]:%Y-%m-%d %H:%M} to {hours[-1]:%Y-%m-%d %H:%M}) of "
             f"{'/'.join(markets)} prices {origin} into {args.into}")
-        for note in report.notes:
+        for note in gap_notes + report.notes:
             say(f"note: {note}")
         return 0
     result = table if args.native else hourly
@@ -175,8 +182,10 @@ def fill_workbook(path, columns, location, timezone, reuse_by_hour):
     return report
 
 
-def hourly_columns(hourly, markets, location, tz):
-    """Workbook columns for consecutive hours; every market must cover every hour."""
+def hourly_columns(hourly, markets, location, tz, max_gap_h=0, notes=None):
+    """Workbook columns for consecutive hours; every market must cover every hour, except that RT
+    hours missing in runs of at most ``max_gap_h`` hours between two known hours are left empty
+    (``None``), the gap rule of ``alm-sheet mpc``, which interpolates them; ``notes`` gets a line."""
     series = {m: dict(zip((t.astimezone(UTC) for t in hourly.series(m, location)[0]),
                           hourly.series(m, location)[1].tolist())) for m in markets}
     hours = sorted(set().union(*[set(s) for s in series.values()]))
@@ -188,18 +197,47 @@ def hourly_columns(hourly, markets, location, tz):
     while t <= hours[-1]:
         expected.append(t)
         t += dt.timedelta(hours=1)
+    incomplete = {}
+    for m, loc, start, n, n_expected in hourly.incomplete_hours:
+        incomplete.setdefault(m, []).append(f"{m} {loc} hour {start:%Y-%m-%d %H:%M%z} has {n} of {n_expected} "
+                                            f"intervals")
     for m in markets:
         gaps = [h for h in expected if h not in series[m]]
+        if m == "RT" and gaps and _short_inner_gaps([h in series[m] for h in expected], max_gap_h):
+            shown = ", ".join(f"{h.astimezone(tz):%Y-%m-%d %H:%M}" for h in gaps[:8])
+            if notes is not None:
+                notes.append(f"RT has no price for {len(gaps)} hour(s) at {location} ({shown}): left empty; "
+                             f"'alm-sheet mpc' interpolates gaps of up to {max_gap_h} h")
+            incomplete.pop(m, None)  # an incomplete hour is one of those gaps
+            continue
         if gaps:
             shown = ", ".join(f"{h.astimezone(tz):%Y-%m-%d %H:%M%z}" for h in gaps[:8])
+            hint = f" (RT gaps of up to {max_gap_h} h between known hours are allowed: see --max-gap)" \
+                if m == "RT" else ""
             problems.append(f"{m} has no price for {len(gaps)} hour(s) at {location}: {shown}"
-                            + (" ..." if len(gaps) > 8 else ""))
-    for m, loc, start, n, n_expected in hourly.incomplete_hours:
-        problems.append(f"{m} {loc} hour {start:%Y-%m-%d %H:%M%z} has {n} of {n_expected} intervals")
+                            + (" ..." if len(gaps) > 8 else "") + hint)
+    for lines in incomplete.values():
+        problems.extend(lines)
     if problems:
         raise PriceSourceError("the workbook was not changed: " + "; ".join(problems))
     columns = {"hour_start": [h.astimezone(tz).replace(tzinfo=None) for h in expected]}
     names = {"DA": "price_da_per_mwh", "RT": "price_rt_per_mwh"}
     for m in markets:
-        columns[names[m]] = [series[m][h] for h in expected]
+        columns[names[m]] = [series[m].get(h) for h in expected]
     return columns
+
+
+def _short_inner_gaps(known, max_gap_h):
+    """Whether every run of missing hours is at most ``max_gap_h`` long with a known hour on both sides."""
+    k, n = 0, len(known)
+    while k < n:
+        if known[k]:
+            k += 1
+            continue
+        end = k
+        while end < n and not known[end]:
+            end += 1
+        if k == 0 or end == n or end - k > max_gap_h:
+            return False
+        k = end
+    return True
