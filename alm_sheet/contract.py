@@ -133,7 +133,7 @@ SUMMARY = (
     ("solver_name", "Solver", ""),
     ("solved_at", "Solved at", "local time"),
     ("n_hours", "Hours", "h"),
-    ("inputs_digest", "Inputs digest", "changes when any input changes"),
+    ("inputs_digest", "Inputs digest", "fingerprint"),  # short: a long unit would run under the charts
 )
 SUMMARY_ROW = {name: SUMMARY_FIRST_ROW + i for i, (name, _, _) in enumerate(SUMMARY)}
 

@@ -190,23 +190,47 @@ def write_mpc_sheets(store, result: MpcResult, solved_at: str):
         ws[f"{letter}{HEADER_ROW}"].font = bold
         ws[f"{letter}{HEADER_ROW}"].alignment = Alignment(wrap_text=True)
     ws.freeze_panes = f"B{FIRST_ROW}"
+    # Units in C stay in their cells (the chart starts at E); the headers get room for two lines.
+    ws.column_dimensions["B"].width = ws.column_dimensions["C"].width = 14
+    ws.row_dimensions[HEADER_ROW].height = 45  # three lines of the narrow columns' headers
     _power_price_chart(ws, result.n_hours)
     ps = wb[PLANS_SHEET]
     ps["A1"].font = bold
     for cell in ps[3]:
         cell.font = bold
+        cell.alignment = Alignment(wrap_text=True, vertical="bottom")
+    ps.row_dimensions[3].height = 45  # "Plan made at 2023-08-12 17:00 (kW)" on three lines, not cut
     ps.column_dimensions["A"].width = 18
+    for c in range(2, plans_cols + 1):
+        ps.column_dimensions[col_letter(c)].width = 14
     _plans_chart(ps, plans_last_row, plans_cols)
+    _print_layout(wb, result.n_hours, plans_last_row, plans_cols)
+
+
+def _print_layout(wb, n, plans_last_row, plans_cols):
+    """MPC: the hourly table (A..O) one landscape page wide, the plan snapshots right of it left out;
+    MPC plans: table and chart on one page wide; Inputs and Hourly as optimize sets them."""
+    from .printing import fit_to_page_width
+    from .workbook import input_print_layout
+
+    fit_to_page_width(wb[MPC_SHEET], COLUMNS[-1][2], FIRST_ROW + n - 1, title_rows=f"{HEADER_ROW}:{HEADER_ROW}")
+    # The chart is 18 cm wide from two columns right of the table: about eleven default columns.
+    fit_to_page_width(wb[PLANS_SHEET], col_letter(plans_cols + 12), max(plans_last_row, 20))
+    input_print_layout(wb, n)
 
 
 def _power_price_chart(ws, n):
     """Applied power against DA and RT prices (paper Figs. 6–7)."""
     from openpyxl.chart import Reference
 
+    from .charts import hour_axis, skip_labels
+
     last = FIRST_ROW + n - 1
     cats = Reference(ws, min_col=1, min_row=FIRST_ROW, max_row=last)
+    x_format, skip = hour_axis(ws.cell(FIRST_ROW, 1).value, ws.cell(last, 1).value, n)
     power = line_chart(ws, "MPC power against DA and RT prices (Figs. 6–7)", "kW", [6], HEADER_ROW, last, cats,
-                       x_format="mm-dd hh:mm", y_min=0, size=(8, 18))
+                       x_format=x_format, y_min=0, size=(8, 18))
+    skip_labels(power, skip)
     add_secondary_axis(power, ws, [2, 3], HEADER_ROW, last, "$/MWh")
     ws.add_chart(power, "E2")
 
@@ -215,9 +239,17 @@ def _plans_chart(ps, last, n_cols):
     """Chart of the plans before/after the surprise with the RT price (Figs. 8–9)."""
     from openpyxl.chart import Reference
 
+    from .charts import hour_axis, skip_labels
+
     cats = Reference(ps, min_col=1, min_row=4, max_row=last)
+    start, end = ps.cell(4, 1).value, ps.cell(last, 1).value
+    x_format, skip = hour_axis(start, end, last - 3)
+    if isinstance(start, dt.datetime) and x_format == "hh:mm" and isinstance(end, dt.datetime) \
+            and end.date() != start.date():
+        x_format = "mm-dd hh:mm"  # a window across midnight: say which day
     chart = line_chart(ps, "Plan before and after the price surprise (Figs. 8–9)", "kW", range(4, n_cols + 1), 3,
-                       last, cats, x_title=None, size=(8, 18))
+                       last, cats, x_title=None, x_format=x_format, size=(8, 18))
+    skip_labels(chart, max(skip, 3))
     add_secondary_axis(chart, ps, [3], 3, last, "$/MWh")
     ps.add_chart(chart, f"{col_letter(n_cols + 2)}3")
 

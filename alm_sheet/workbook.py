@@ -264,43 +264,84 @@ def write_hourly_inputs(path, columns: dict, out_path=None):
 
 # --------------------------------------------------------------------------- charts
 
+# Three charts side by side above the table, right of the summary (A..C, units spilling into D):
+# anchored in row 2 (the title of A1 spills to the right), ending above the header row.
+CHART_ANCHORS = ("E2", "I2", "M2")
+CHART_SIZE_CM = (8.2, 10.2)  # height, width: 16 rows of 0.53 cm; four 13-wide columns
+
+
 def add_result_charts(wb, n_hours):
-    """Native line charts on the Results sheet (paper Figs. 3, 4 and 5); old ones are replaced."""
+    """Native line charts on the Results sheet (paper Figs. 3, 4 and 5); old ones are replaced.
+
+    Temperatures (T at the end of each hour) are drawn at the hour's end, as in the report: their
+    categories are the next row's hour start. Multi-day tables get dates, one label a day."""
     from openpyxl.chart import Reference
 
-    from .charts import add_secondary_axis, line_chart
+    from .charts import add_secondary_axis, hour_axis, line_chart, skip_labels
 
     ws = wb[C.RESULTS_SHEET]
     ws._charts = []
     first, last = C.RESULTS_FIRST_ROW, C.RESULTS_FIRST_ROW + n_hours - 1
     header = C.RESULTS_HEADER_ROW
     cats = Reference(ws, min_col=col_index("A"), min_row=first, max_row=last)
+    ends = Reference(ws, min_col=col_index("A"), min_row=first + 1, max_row=last + 1)
     R = C.RESULT_BY_NAME
+    x_format, skip = hour_axis(ws.cell(first, 1).value, ws.cell(last, 1).value, n_hours)
 
-    x_format = _hour_axis_format(ws, first, last)
-
-    def chart(title, y_title, names, anchor, y_min=None):
-        made = line_chart(ws, title, y_title, [col_index(R[n].letter) for n in names], header, last, cats,
-                          x_format=x_format, y_min=y_min)
+    def chart(title, y_title, names, anchor, y_min=None, categories=cats, x_title="Hour"):
+        made = line_chart(ws, title, y_title, [col_index(R[n].letter) for n in names], header, last, categories,
+                          x_title=x_title, x_format=x_format, y_min=y_min, size=CHART_SIZE_CM)
+        skip_labels(made, skip)
         ws.add_chart(made, anchor)
         return made
 
-    chart("AC power: elastic vs inelastic (Fig. 3)", "kW", ["power_elastic_kw", "power_inelastic_kw"], "O3", 0)
+    chart("AC power: elastic vs inelastic (Fig. 3)", "kW", ["power_elastic_kw", "power_inelastic_kw"],
+          CHART_ANCHORS[0], 0)
     chart("Room temperature and comfort zone (Fig. 4)", "°F",
-          ["temp_elastic_f", "temp_inelastic_f", "result_comfort_min_f", "result_comfort_max_f"], "O19")
-    power = chart("Elastic power against price (Fig. 5)", "kW", ["power_elastic_kw"], "O35", 0)
-    add_secondary_axis(power, ws, [col_index(R["result_price"].letter)], header, last, "Price")
+          ["temp_elastic_f", "temp_inelastic_f", "result_comfort_min_f", "result_comfort_max_f"], CHART_ANCHORS[1],
+          categories=ends, x_title="End of hour")
+    power = chart("Elastic power against price (Fig. 5)", "kW", ["power_elastic_kw"], CHART_ANCHORS[2], 0)
+    add_secondary_axis(power, ws, [col_index(R["result_price"].letter)], header, last, f"Price ({_price_unit(wb)})")
+    _results_print_layout(ws, last)
 
 
-def _hour_axis_format(ws, first, last):
-    """Category-axis format: hh:mm for one day of date-times, the date too for several days, and
-    plain numbers for a table of hour numbers (a date format shows them as 1899-12-30 ...)."""
-    start, end = ws.cell(first, 1).value, ws.cell(last, 1).value
-    if isinstance(start, dt.datetime):
-        return "hh:mm" if not isinstance(end, dt.datetime) or end.date() == start.date() else "mm-dd hh:mm"
-    if isinstance(start, (int, float)) and not isinstance(start, bool):
-        return "General"
-    return "hh:mm"
+def _price_unit(wb) -> str:
+    """The Inputs price unit as the charts name it ($/MWh unless the workbook says ¢/kWh)."""
+    defn = wb.defined_names.get("price_unit")
+    try:
+        sheet, ref = defn.attr_text.replace("$", "").split("!")
+        value = wb[sheet.strip("'")][ref].value
+    except (AttributeError, KeyError, ValueError):
+        value = None
+    text = str(value or "").replace(" ", "").lower()
+    return "¢/kWh" if text in ("¢/kwh", "c/kwh", "cents/kwh") else "$/MWh"
+
+
+def input_print_layout(wb, n_hours):
+    """Inputs one landscape page wide, Hourly one portrait page wide (its header on every page)."""
+    from .printing import fit_to_page_width
+
+    if C.INPUTS_SHEET in wb.sheetnames:
+        inputs = wb[C.INPUTS_SHEET]
+        fit_to_page_width(inputs, "E", inputs.max_row, landscape=True)
+    if C.HOURLY_SHEET in wb.sheetnames:
+        from openpyxl.styles import Alignment
+
+        hs = wb[C.HOURLY_SHEET]
+        fit_to_page_width(hs, C.HOURLY_COLUMNS[-1].letter, C.HOURLY_FIRST_ROW + n_hours - 1,
+                          landscape=False, title_rows=f"{C.HOURLY_HEADER_ROW}:{C.HOURLY_HEADER_ROW}")
+        for col in C.HOURLY_COLUMNS:  # long headers on two lines, not cut by the next column
+            hs[f"{col.letter}{C.HOURLY_HEADER_ROW}"].alignment = Alignment(wrap_text=True, vertical="bottom")
+        hs.row_dimensions[C.HOURLY_HEADER_ROW].height = 30
+
+
+def _results_print_layout(ws, last_row):
+    from .printing import fit_to_page_width
+
+    input_print_layout(ws.parent, last_row - C.RESULTS_FIRST_ROW + 1)
+    ws.row_dimensions[C.RESULTS_HEADER_ROW].height = 30  # the wrapped two-line headers, not over row 17
+    fit_to_page_width(ws, C.RESULT_COLUMNS[-1].letter, max(last_row, C.RESULTS_HEADER_ROW), landscape=True,
+                      title_rows=f"{C.RESULTS_HEADER_ROW}:{C.RESULTS_HEADER_ROW}")
 
 
 # --------------------------------------------------------------------------- template
