@@ -98,7 +98,10 @@ def format_summary(rows) -> str:
     for r in rows:
         state = "ok" if r.exit_code == 0 else ("NOT RUN" if r.exit_code == 130 else "FAILED")
         table.append((Path(r.file).name, state, num(r.cost_elastic, ",.2f"),
-                      num(r.cost_inelastic, ",.2f"), num(r.savings_pct, ".2f"), num(r.discomfort_f_h, ".3f")))
+                      num(r.cost_inelastic, ",.2f"),
+                      # no % against a baseline that costs nothing or earns money
+                      "n/a" if r.cost_inelastic is not None and r.cost_inelastic <= 0 else num(r.savings_pct, ".2f"),
+                      num(r.discomfort_f_h, ".3f")))
     widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
     lines = ["  ".join(cell.ljust(w) if i < 2 else cell.rjust(w) for i, (cell, w) in enumerate(zip(row, widths)))
              for row in table]

@@ -13,9 +13,9 @@ from .settings import HourlyInputs, Settings
 from .thermal import discomfort_f_h
 
 
-def stored_plan_status(store) -> tuple[str | None, str | None]:
+def stored_plan_status(store, price_factor: float = 1.0) -> tuple[str | None, str | None]:
     """(None, None) when the Results hold a current optimal plan, else (why not, the cost the
-    Results show or None)."""
+    Results show or None; ``price_factor``: the Inputs price unit in $/MWh per unit)."""
     from .prices.into import results_status
     from .sheetio import read_output_column
 
@@ -28,7 +28,9 @@ def stored_plan_status(store) -> tuple[str | None, str | None]:
     try:
         power = [float(v) for v in read_output_column(store, "power_elastic_kw")]
         prices = [float(v) for v in read_output_column(store, "result_price")]
-        shown = f"${sum(p * q for p, q in zip(prices, power)) / 1000.0:,.2f}"
+        from .money import money
+
+        shown = money(sum(p * q for p, q in zip(prices, power)) * price_factor / 1000.0)
     except (TypeError, ValueError):
         pass
     return (status or "its Results have no solver status"), shown

@@ -118,8 +118,12 @@ def cmd_optimize(args):
         if row.exit_code:
             print(f"alm-sheet: {row.status}", file=sys.stderr)
             return row.exit_code
-        print(f"{row.file}: elastic ${row.cost_elastic:,.2f}, inelastic ${row.cost_inelastic:,.2f}, "
-              f"savings {row.savings_pct:.2f} %, discomfort {row.discomfort_f_h:.3f} °F·h -> {row.output}")
+        from ..money import money, savings_text
+
+        savings = f"{row.savings_pct:.2f} %" if row.cost_inelastic > 0 else \
+            savings_text(row.cost_inelastic, row.cost_elastic)
+        print(f"{row.file}: elastic {money(row.cost_elastic)}, inelastic {money(row.cost_inelastic)}, "
+              f"savings {savings}, discomfort {row.discomfort_f_h:.3f} °F·h -> {row.output}")
         return 0
     rows, interrupted = run_batch(targets, solver=args.solver, jobs=args.jobs)
     print(format_summary(rows))
@@ -148,7 +152,7 @@ def cmd_report(args):
 
     store = _store(source)
     settings, hourly, info = read_workbook(source)
-    why, shown = stored_plan_status(store)
+    why, shown = stored_plan_status(store, settings.price_factor)
     title = f"alm-sheet report: {source.name}" + (f" ({info['location']})" if info.get("location") else "")
     if why is None:
         plan = read_stored_plan(store, settings, hourly)  # what the Results say, not a new solve
@@ -161,7 +165,9 @@ def cmd_report(args):
             raise InfeasibleError(f"{source}: {exc}") from None
         title += "\nnot the workbook's Results: a plan made for this report (run 'alm-sheet optimize')"
         why = why.removeprefix("stale:").split("; run 'alm-sheet", 1)[0].strip()
-        costs = f"the Results show {shown}, this report shows ${plan.cost_elastic:,.2f} from" if shown else \
+        from ..money import money
+
+        costs = f"the Results show {shown}, this report shows {money(plan.cost_elastic)} from" if shown else \
             "the report shows"
         print(f"alm-sheet: note: {source}: {why}: {costs} a plan made for it, not in the workbook (run "
               f"'alm-sheet optimize' to update the workbook)", file=sys.stderr)

@@ -86,9 +86,11 @@ def cmd_mpc(args):
         check_output(args.output, suffixes=(kind,) if kind in (".xlsx", ".xlsm") else (".xlsx", ".xlsm"),
                      what="output workbook")
     result = mpc_workbook(args.path, args.output, _options(args))
-    print(f"{args.path}: MPC over {result.n_hours} h: projected at DA ${result.cost_projected_da:,.2f}, "
-          f"realized at RT ${result.cost_realized_rt:,.2f}, hindsight ${result.cost_perfect_rt:,.2f}, "
-          f"inelastic ${result.cost_inelastic_rt:,.2f}, discomfort {result.discomfort_mpc_f_h:.3f} °F·h "
+    from ..money import money
+
+    print(f"{args.path}: MPC over {result.n_hours} h: projected at DA {money(result.cost_projected_da)}, "
+          f"realized at RT {money(result.cost_realized_rt)}, hindsight {money(result.cost_perfect_rt)}, "
+          f"inelastic {money(result.cost_inelastic_rt)}, discomfort {result.discomfort_mpc_f_h:.3f} °F·h "
           f"-> {args.output or args.path}")
     for note in result.notes:
         print(f"  note: {note}")
