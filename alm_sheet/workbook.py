@@ -125,14 +125,15 @@ class OpenpyxlStore:
             cell.value = value
             if isinstance(value, str) and not formula:
                 cell.data_type = "s"  # text stays text, even when it starts with '='
-            if number_format:
+            if number_format and cell.number_format != number_format:  # a re-run: the style is there
                 cell.number_format = number_format
 
     def clear(self, sheet, letters, first_row, last_row):
         ws = self.wb[sheet]
-        for row in range(first_row, min(last_row, ws.max_row) + 1):
-            for letter in letters:
-                cell = ws.cell(row=row, column=col_index(letter))
+        cols = {col_index(letter) for letter in letters}
+        # Only the cells that exist (ws.cell would create every cell of the range to empty it).
+        for (row, col), cell in ws._cells.items():
+            if col in cols and first_row <= row <= last_row:
                 cell.value = None
 
     def add_sheet(self, sheet):

@@ -20,6 +20,7 @@ accounting negatives accepted. The first column is one of
 import csv
 import datetime as dt
 import io
+import math
 import re
 from pathlib import Path
 
@@ -82,24 +83,32 @@ def read_tidy_csv(path, location=None, text=None):
                          where=f"{path}, line 1")
     has_source = len(header) > 5 and header[5] == "source"
     rows = []
+    starts = {}  # timestamp text -> datetime: every location and market of an hour share one
+    minutes_ok = {"5": 5, "15": 15, "60": 60}
     for lineno, row in enumerate(reader, start=2):
         if not row or not "".join(row).strip():
             continue
-        where = f"{path}, line {lineno}"
         if len(row) < 5:
-            raise InputError(f"expected {len(header)} fields, found {len(row)}", where=where)
-        ts, minutes, mkt, loc, price = (c.strip() for c in row[:5])
-        start = parse_interval_start(ts, where)
-        if minutes not in ("5", "15", "60"):
-            raise InputError(f"interval_min must be 5, 15 or 60, found {minutes!r}", where=where)
+            raise InputError(f"expected {len(header)} fields, found {len(row)}", where=f"{path}, line {lineno}")
+        ts, minutes, mkt, loc, price = row[0].strip(), row[1].strip(), row[2].strip(), row[3].strip(), row[4]
+        start = starts.get(ts)
+        if start is None:
+            start = starts[ts] = parse_interval_start(ts, f"{path}, line {lineno}")
+        if minutes not in minutes_ok:
+            raise InputError(f"interval_min must be 5, 15 or 60, found {minutes!r}", where=f"{path}, line {lineno}")
         if mkt not in MARKETS:
-            raise InputError(f"market must be DA or RT, found {mkt!r}", where=where)
+            raise InputError(f"market must be DA or RT, found {mkt!r}", where=f"{path}, line {lineno}")
         if not loc:
-            raise InputError("location is empty", where=where)
-        value = _price(price, where)
+            raise InputError("location is empty", where=f"{path}, line {lineno}")
+        try:  # the usual plain number first; the checks and forms of _price otherwise
+            value = float(price)
+            if value != value or value in (math.inf, -math.inf):
+                raise ValueError
+        except ValueError:
+            value = _price(price, f"{path}, line {lineno}")
         src = row[5].strip() if has_source and len(row) > 5 else NAME
         if location is None or loc == location:
-            rows.append((start, int(minutes), mkt, loc, value, src))
+            rows.append((start, minutes_ok[minutes], mkt, loc, value, src))
     if location is not None and not rows:
         raise InputError(f"no rows for location {location!r}", where=str(path))
     return PriceTable.from_rows(rows, source=NAME, urls=[str(path)])
