@@ -63,6 +63,8 @@ def solve(lp: LinearProgram, solver: str = "cbc", time_limit_s: float | None = N
     ``start`` ({column: value}) is a known schedule for a MILP; CBC starts its search from it (a
     feasible incumbent prunes the branch-and-bound tree). It never changes the optimum.
     """
+    if solver == "auto":  # as mpc and run: HiGHS for an LP, CBC for a part-load MILP
+        solver = "cbc" if lp.is_mip else "highs"
     if solver == "cbc":
         return _solve_cbc(lp, time_limit_s, start)
     if solver == "highs":

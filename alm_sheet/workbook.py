@@ -480,7 +480,8 @@ def new_workbook(target, overwrite=False):
     if target.exists() and not overwrite:
         raise InputError("already exists; use --force to overwrite it", where=str(target))
     if target.suffix.lower() not in (".xlsx",):
-        raise InputError("the template is an .xlsx workbook; give a name ending in .xlsx", where=str(target))
+        raise InputError("give a name ending in .xlsx (the template), .xlsm (with Excel buttons) or .ods (with "
+                         "Calc buttons)", where=str(target))
     with atomic_path(target) as tmp:
         tmp.write_bytes(template_bytes())
 

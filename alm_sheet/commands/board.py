@@ -338,7 +338,9 @@ def register(subparsers):
     p.set_defaults(func=cmd_ports)
 
     p = subparsers.add_parser("board-sim", help="run the virtual board on a pseudo-terminal")
-    p.add_argument("--code", type=int, help="activation code to program into its EEPROM")
-    p.add_argument("--speed", type=float, help="clock speed-up, e.g. 3600 = one board hour per second")
+    p.add_argument("--code", type=int, help="activation code to program into its EEPROM (default: the factory "
+                                            "code 1234, or the one kept in --eeprom)")
+    p.add_argument("--speed", type=float, help="clock speed-up, e.g. 3600 = one board hour per second "
+                                               "(default 1: real time)")
     p.add_argument("--eeprom", help="file that keeps the EEPROM between runs")
     p.set_defaults(func=cmd_board_sim)

@@ -21,7 +21,9 @@ def register(subparsers):
     p.add_argument("-o", "--output", help="write the result to this file instead of into the input (one input)")
     p.add_argument("--out-dir", help="write each result into this folder (same file names)")
     p.add_argument("--jobs", type=int, default=None, help="parallel workers for many workbooks (default: cores)")
-    p.add_argument("--solver", choices=SOLVERS, default="cbc", help="LP/MILP solver (default: PuLP's CBC)")
+    p.add_argument("--solver", choices=("auto",) + SOLVERS, default="cbc",
+                   help="LP/MILP solver: cbc (PuLP's CBC, default), highs, or auto (HiGHS for LPs, CBC for "
+                        "part-load MILPs)")
     p.add_argument("--summary-csv", help="also write the batch summary table as CSV")
     p.set_defaults(func=cmd_optimize)
 
@@ -29,8 +31,8 @@ def register(subparsers):
     p.add_argument("path", help="the workbook")
     p.add_argument("-o", "--output", help="report file (.png or .pdf); default: next to the workbook")
     p.add_argument("--format", choices=("png", "pdf"), help="report format (default: from -o, else png)")
-    p.add_argument("--solver", choices=SOLVERS, default="cbc",
-                   help="solver for a plan made for the report, used only when the workbook has no current "
+    p.add_argument("--solver", choices=("auto",) + SOLVERS, default="cbc",
+                   help="solver (cbc, highs or auto) for a plan made for the report, used only when the workbook has no current "
                         "plan (default: cbc)")
     p.set_defaults(func=cmd_report)
 

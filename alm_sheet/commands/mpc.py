@@ -31,7 +31,7 @@ def _loop_options(p):
     p.add_argument("--solver", choices=("auto",) + WINDOW_SOLVERS, default="auto",
                    help="auto: warm-started HiGHS for LPs, PuLP/CBC for part-load MILPs; "
                         "cbc / highs: rebuild the model every hour")
-    p.add_argument("--max-gap", type=int, default=3, help="longest RT gap (hours) filled by interpolation")
+    p.add_argument("--max-gap", type=int, default=3, help="longest RT gap (hours) filled by interpolation (default 3)")
     p.add_argument("--hindsight-time-limit", type=float, default=30.0, metavar="S",
                    help="time limit of the part-load (MILP) hindsight optimum over the whole table (default 30 s)")
     p.add_argument("--rt-gap-fill", choices=RT_GAP_FILLS, default="interpolate",

@@ -73,8 +73,9 @@ def register(subparsers):
     p.add_argument("--backoff", type=_backoff, default=(10.0, 30.0, 90.0), metavar="S,S,...",
                    help="waits (clock seconds) between push attempts when the board does not answer "
                         "(default 10,30,90)")
-    p.add_argument("--board-timeout", type=float, default=0.3, help="seconds to wait for each board reply")
-    p.add_argument("--board-retries", type=int, default=4, help="resends of a frame without reply")
+    p.add_argument("--board-timeout", type=float, default=0.3,
+                   help="seconds to wait for each board reply (default 0.3)")
+    p.add_argument("--board-retries", type=int, default=4, help="resends of a frame without reply (default 4)")
     p.set_defaults(func=cmd_run)
 
     p = subparsers.add_parser("run-report", help="write the run log as a workbook with the MPC sheet's charts")

@@ -66,7 +66,8 @@ def register(subparsers):
 def _headless_options(p):
     p.add_argument("--profile", help="private LibreOffice profile folder ('user'), created if needed "
                                      "(default: a temporary one)")
-    p.add_argument("--soffice", default="soffice")
+    p.add_argument("--soffice", default="soffice",
+                   help="LibreOffice's program (default: soffice on the PATH)")
     p.add_argument("--lo-python", default="/usr/bin/python3", help="LibreOffice's Python (with uno)")
 
 

@@ -55,7 +55,9 @@ def check_location(iso, location, any_location=False):
     if name in mod.LOCATIONS or any_location:
         return name
     close = difflib.get_close_matches(name.upper(), list(mod.LOCATIONS), n=3, cutoff=0.6)
-    close = [k for k in mod.LOCATIONS if k.upper() == name.upper()] or close
+    # A part of the name (SP15 for TH_SP15_GEN-APND) is what people remember of a node.
+    parts = [k for k in mod.LOCATIONS if len(name) >= 3 and name.upper() in k.upper()][:3]
+    close = [k for k in mod.LOCATIONS if k.upper() == name.upper()] or parts or close
     hint = f" (did you mean {' or '.join(close)}?)" if close else ""
     raise InputError(f"{mod.LABEL} has no hub or zone {name!r}{hint}: see 'alm-sheet locations "
                      f"--iso {mod.NAME}'; for another real node add --any-location",
