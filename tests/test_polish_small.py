@@ -55,3 +55,20 @@ def test_a_hub_named_by_part_gets_a_suggestion(run_cli):
 def test_new_names_every_kind_it_writes(tmp_path, run_cli):
     code, out, err = run_cli("new", tmp_path / "day.csv")
     assert code == 2 and ".xlsx" in err and ".xlsm" in err and ".ods" in err
+
+
+def test_a_caiso_file_sets_the_workbooks_time_zone(tmp_path, run_cli):
+    src = tmp_path / "caiso.csv"
+    lines = ["timestamp,interval_min,market,location,price_per_mwh,source"]
+    for h in range(24):
+        lines.append(f"2023-08-15T{h:02d}:00:00-07:00,60,DA,TH_SP15_GEN-APND,{40 + h},CAISO")
+    src.write_text("\n".join(lines) + "\n")
+    book = tmp_path / "day.xlsx"
+    shutil.copy(HOT, book)
+    book.chmod(0o644)
+    code, out, err = run_cli("fetch", "--file", src, "--market", "da", "--into", book)
+    assert code == 0, err
+    ws = openpyxl.load_workbook(book)["Inputs"]
+    assert ws[f"B{C.INPUTS_FIRST_ROW + [s.name for s in C.SCALARS].index('timezone')}"].value == "America/Los_Angeles"
+    hs = openpyxl.load_workbook(book)["Hourly"]
+    assert hs[f"A{C.HOURLY_FIRST_ROW}"].value == dt.datetime(2023, 8, 15, 0, 0)

@@ -114,6 +114,11 @@ def fetch_command(args):
         markets = tuple(m for m in markets if m in table.markets()) or tuple(table.markets())
         tz = table.interval_start[0].tzinfo if len(table) else UTC
         timezone = None
+        home = _iso_of_location(location)
+        if home is not None and len(table) and all(
+                t.utcoffset() == t.astimezone(home.TIMEZONE).utcoffset() for t in table.interval_start[:48]):
+            # A hub of a known ISO whose offsets are that ISO's: its zone is the table's time zone.
+            tz, timezone = home.TIMEZONE, home.TIMEZONE.key
         origin = f"for {location} from {args.file}" if location else f"from {args.file}"
     hourly = table.to_hourly()
     if args.into:
@@ -142,6 +147,17 @@ def fetch_command(args):
     else:
         sys.stdout.write(result.to_csv_text())
     return 0
+
+
+def _iso_of_location(location):
+    """The price source module whose hub or zone list has ``location``, else None."""
+    from ..prices.fetch import SOURCES
+
+    for name in SOURCES:
+        mod = source_module(name)
+        if location and location in mod.LOCATIONS:
+            return mod
+    return None
 
 
 def say(text):
