@@ -21,6 +21,7 @@ class BatchRow:
     cost_inelastic: Optional[float] = None
     savings_pct: Optional[float] = None
     discomfort_f_h: Optional[float] = None
+    warnings: tuple = ()
 
 
 def optimize_one(source: str, target: str, solver: str) -> BatchRow:
@@ -33,7 +34,7 @@ def optimize_one(source: str, target: str, solver: str) -> BatchRow:
     except Exception as exc:  # noqa: BLE001 - one unexpected failure must not end the batch
         return BatchRow(source, f"error: unexpected {type(exc).__name__}: {exc}", 1)
     return BatchRow(source, "ok", 0, target, plan.cost_elastic, plan.cost_inelastic, plan.savings_pct,
-                    plan.discomfort_f_h)
+                    plan.discomfort_f_h, tuple(getattr(plan, "warnings", ())))
 
 
 def run_batch(jobs_list, solver="cbc", jobs=None, progress=True):

@@ -90,6 +90,11 @@ def _cell(store, sheet, letter, row, name=None):
 
 def _number(store, value, sheet, letter, row, name, allow_empty=False):
     if value is None or (isinstance(value, str) and not value.strip()):
+        merged = getattr(store, "merged_range", None)
+        merged = merged(sheet, letter, row) if merged is not None else None
+        if merged:
+            raise InputError(f"is part of the merged cells {merged}, whose value only the first cell keeps: "
+                             f"unmerge them and type a number here", _cell(store, sheet, letter, row, name))
         if allow_empty:
             return None
         raise InputError("is empty, a number is needed", _cell(store, sheet, letter, row, name))
@@ -231,7 +236,15 @@ def check_hour_steps(store, hours, sheet, letter, first_row, timezone):
     else:
         for k in range(1, len(hours)):
             if not isinstance(hours[k], float) or hours[k] - hours[k - 1] != 1:
-                raise InputError(f"hour {hours[k]!r} does not follow {hours[k - 1]!r} by one hour",
+                hint = ""
+                if isinstance(hours[k], float) and 20000 < hours[k - 1] < 80000 and \
+                        abs((hours[k] - hours[k - 1]) * 24 - 1) < 1e-6:
+                    from openpyxl.utils.datetime import from_excel
+
+                    hint = (f": these look like Excel date serials ({hours[k]:.5g} = "
+                            f"{from_excel(hours[k]):%Y-%m-%d %H:%M}); format the column as dates "
+                            f"(yyyy-mm-dd hh:mm)")
+                raise InputError(f"hour {hours[k]!r} does not follow {hours[k - 1]!r} by one hour{hint}",
                                  _cell(store, sheet, letter, first_row + k, "hour_start"))
 
 
@@ -313,6 +326,9 @@ def read_inputs(store: CellStore):
     hourly = HourlyInputs(hours, price_da, t_out, lo, hi, price_rt)
 
     def where_hour(name, k):
+        if name == "comfort_min_f" and (cmin_hourly is None or np.isnan(cmin_hourly[k])) and \
+                cmax_hourly is not None and not np.isnan(cmax_hourly[k]) and "comfort_max_hourly_f" in columns:
+            name = "comfort_max_f"  # the per-hour cell the user typed, not the empty one beside it
         ref = columns.get(name) or columns.get(f"{name.replace('_f', '')}_hourly_f") or columns["price_da_per_mwh"]
         s, l, r1, _ = ref
         return _cell(store, s, l, r1 + k, name)
@@ -383,9 +399,22 @@ def plan_store(store: CellStore, solver: str = "cbc", now: dt.datetime | None = 
     except InfeasibleError as exc:
         raise InfeasibleError(f"{store.label}: {exc}") from None
     _show_hour_numbers(store, hourly.hour_start)
+    plan.warnings = input_warnings(store, hourly)
     stamp = (now or dt.datetime.now()).strftime("%Y-%m-%d %H:%M:%S")
     write_plan(store, plan, hourly, stamp, digest=inputs_digest(settings, hourly))
     return plan
+
+
+def input_warnings(store: CellStore, hourly: HourlyInputs) -> list:
+    """Inputs that read but look wrong (the plan is still made): outdoor temperatures in °C."""
+    t_out = np.asarray(hourly.t_out_f, dtype=float)
+    out = []
+    if t_out.size and t_out.max() < 50 and -30 <= np.median(t_out) <= 40 and \
+            np.median(hourly.comfort_min_f) > t_out.max() + 15:
+        ref = store.name_ref("t_out_f") or "t_out_f"
+        out.append(f"{store.label}: the outdoor temperatures ({ref.replace('$', '')}, t_out_f) run "
+                   f"{t_out.min():g} to {t_out.max():g}: °C rather than °F? (°F = °C × 1.8 + 32)")
+    return out
 
 
 def _show_hour_numbers(store: CellStore, hours):

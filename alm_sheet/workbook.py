@@ -80,7 +80,23 @@ class OpenpyxlStore:
 
     def name_ref(self, name):
         defn = self.wb.defined_names.get(name)
+        for ws in self.wb.worksheets:  # Excel uses a sheet's own copy of a name on that sheet
+            local = ws.defined_names.get(name)
+            if local is not None and (defn is None or local.attr_text != defn.attr_text):
+                where = f" the workbook's points at {defn.attr_text}," if defn is not None else ""
+                raise InputError(f"defined name '{name}' is also defined on sheet {ws.title} only (pointing at "
+                                 f"{local.attr_text});{where} delete one of them in the Name Manager",
+                                 where=self.label)
         return None if defn is None else defn.attr_text
+
+    def merged_range(self, sheet, letter, row):
+        """'B8:B9' when ``letter``+``row`` is a hidden part of merged cells, else None."""
+        ws = self.wb[sheet]
+        coord = f"{letter}{row}"
+        for rng in ws.merged_cells.ranges:
+            if coord in rng and coord != rng.start_cell.coordinate:
+                return rng.coord
+        return None
 
     def has_sheet(self, sheet):
         return sheet in self.wb.sheetnames

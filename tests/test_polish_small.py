@@ -72,3 +72,51 @@ def test_a_caiso_file_sets_the_workbooks_time_zone(tmp_path, run_cli):
     assert ws[f"B{C.INPUTS_FIRST_ROW + [s.name for s in C.SCALARS].index('timezone')}"].value == "America/Los_Angeles"
     hs = openpyxl.load_workbook(book)["Hourly"]
     assert hs[f"A{C.HOURLY_FIRST_ROW}"].value == dt.datetime(2023, 8, 15, 0, 0)
+
+
+def _book(tmp_path, edit):
+    wb = openpyxl.load_workbook(HOT)
+    edit(wb)
+    path = tmp_path / "e.xlsx"
+    wb.save(path)
+    return path
+
+
+def test_merged_input_cells_are_named_as_merged(tmp_path, run_cli):
+    book = _book(tmp_path, lambda wb: wb["Inputs"].merge_cells("B8:B9"))
+    code, out, err = run_cli("optimize", book, "-o", tmp_path / "o.xlsx")
+    assert code == 2 and "Inputs!B9" in err and "merged" in err and "B8:B9" in err
+
+
+def test_a_comfort_limit_in_its_column_is_the_cell_named(tmp_path, run_cli):
+    book = _book(tmp_path, lambda wb: wb["Hourly"].__setitem__(f"F{C.HOURLY_FIRST_ROW + 5}", 65.0))
+    code, out, err = run_cli("optimize", book, "-o", tmp_path / "o.xlsx")
+    assert code == 2 and f"Hourly!F{C.HOURLY_FIRST_ROW + 5}" in err, err
+
+
+def test_excel_date_serials_get_a_hint(tmp_path, run_cli):
+    def serials(wb):
+        for k in range(24):
+            cell = wb["Hourly"][f"A{C.HOURLY_FIRST_ROW + k}"]
+            cell.value = 45153 + k / 24
+            cell.number_format = "General"
+    code, out, err = run_cli("optimize", _book(tmp_path, serials), "-o", tmp_path / "o.xlsx")
+    assert code == 2 and "Excel date serials" in err and "2023-08-15 01:00" in err
+
+
+def test_temperatures_that_look_like_celsius_are_warned_about(tmp_path, run_cli):
+    def celsius(wb):
+        for k in range(24):
+            cell = wb["Hourly"][f"D{C.HOURLY_FIRST_ROW + k}"]
+            cell.value = round((cell.value - 32) / 1.8, 1)
+    code, out, err = run_cli("optimize", _book(tmp_path, celsius), "-o", tmp_path / "o.xlsx")
+    assert code == 0 and "°C" in err and "t_out_f" in err
+
+
+def test_a_sheet_scoped_copy_of_a_workbook_name_is_refused(tmp_path, run_cli):
+    from openpyxl.workbook.defined_name import DefinedName
+
+    def local(wb):
+        wb["Results"].defined_names["p_max_kw"] = DefinedName("p_max_kw", attr_text="Results!$B$40")
+    code, out, err = run_cli("optimize", _book(tmp_path, local), "-o", tmp_path / "o.xlsx")
+    assert code == 2 and "p_max_kw" in err and "sheet Results" in err

@@ -128,7 +128,8 @@ def _plan_keys(hours, prices):
 
 
 def _window(levels, hours, args, label, now):
-    """(first row, count, start hour, note) of the hours to push.
+    """(first row, count, note) of the hours to push (:func:`_start_hour`: the hour of day the first
+    goes to).
 
     --from-hour K sends row K first, at the hour of day of row K (a date-time's hour, or h mod 24
     for an hour number h: docs/hours.md), so every level keeps the table's hour; rows that do not
@@ -150,8 +151,7 @@ def _window(levels, hours, args, label, now):
         first = args.from_hour
         if not 0 <= first < n:
             raise InputError(f"--from-hour {first} is outside the plan's {n} hours (0..{n - 1})", where=label)
-        if start is None and first < len(hours) and hour_of_day(hours[first]) is not None:
-            start = hour_of_day(hours[first])
+        start = _start_hour(hours, first, args)
     else:
         hour_now = now.replace(minute=0, second=0, microsecond=0)
         first = next((k for k, h in enumerate(hours) if h == hour_now), None)
@@ -185,13 +185,24 @@ def _window(levels, hours, args, label, now):
                              f"(at most {n - first} from there)", where=label)
     else:
         count = min(MAX_HOURS, n - first)
-    if start is not None and args.start_hour is None and not args.no_activate and (now.hour - start) % 24 >= count:
+    if start is not None and args.start_hour is None and not getattr(args, "no_activate", False) \
+            and (now.hour - start) % 24 >= count:
         last = (start + count - 1) % 24
         raise InputError(f"rows {first}..{first + count - 1} run {start:02d}:00..{last:02d}:00 (the table's hours) "
                          f"and do not include now ({now.hour:02d}:00), so the board would have nothing to run: add "
                          f"--no-activate to load them for later, or --start-hour {now.hour} to run them from now",
                          where=label)
-    return first, count, start, note
+    return first, count, note
+
+
+def _start_hour(hours, first, args):
+    """The hour of day the board starts at: --start-hour; with --from-hour, row K's own hour of
+    day (a date-time's hour, h mod 24 for an hour number); else None (now's hour)."""
+    from ..sheetio import hour_of_day
+
+    if args.start_hour is not None or args.from_hour is None or first >= len(hours):
+        return args.start_hour
+    return hour_of_day(hours[first])
 
 
 def cmd_push(args):
@@ -211,7 +222,8 @@ def cmd_push(args):
 
         label = str(args.workbook)
         levels, hours = _stored_levels(_store(args.workbook), label, args.levels_name)
-    first, count, start, note = _window(levels, hours, args, label, now)
+    first, count, note = _window(levels, hours, args, label, now)
+    start = _start_hour(hours, first, args)
     window = levels[first:first + count]
     code = _code(args.code)
     with _client(args) as board:

@@ -117,6 +117,8 @@ def cmd_optimize(args):
     targets = _targets(args)
     if len(targets) == 1 and not args.summary_csv:
         row = optimize_one(targets[0][0], targets[0][1], args.solver)
+        for warning in row.warnings:
+            print(f"alm-sheet: warning: {warning}", file=sys.stderr)
         if row.exit_code:
             print(f"alm-sheet: {row.status}", file=sys.stderr)
             return row.exit_code
@@ -129,6 +131,9 @@ def cmd_optimize(args):
         return 0
     rows, interrupted = run_batch(targets, solver=args.solver, jobs=args.jobs)
     print(format_summary(rows))
+    for row in rows:
+        for warning in row.warnings:
+            print(f"alm-sheet: warning: {warning}", file=sys.stderr)
     if args.summary_csv:
         write_summary_csv(rows, args.summary_csv)
     if interrupted:
