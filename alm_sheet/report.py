@@ -178,7 +178,8 @@ def _draw_daily(plan, hours, ax_power, ax_temp, ax_price):
     ax_price.set_title("Elastic energy against the day's mean price (Fig. 5, daily)")
     if isinstance(days[0], dt.date):
         ticks = [i for i, d in enumerate(days) if d.day == 1] if len(days) > 60 else list(x[::7])
-        labels = [f"{days[i]:%Y-%m-%d}" if len(days) <= 60 else f"{days[i]:%b %Y}" for i in ticks]
+        labels = [f"{days[i]:%Y-%m-%d}" if len(days) <= 60 else
+                  (f"{days[i]:%b %Y}" if j == 0 or days[i].month == 1 else f"{days[i]:%b}") for j, i in enumerate(ticks)]
     else:
         ticks = list(x[:: max(1, len(days) // 12)])
         labels = [f"day {days[i]}" for i in ticks]
