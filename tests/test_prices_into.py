@@ -113,13 +113,14 @@ def test_reuse_by_hour_copies_the_old_profile_and_says_so(price_server, tmp_path
     assert code == 0, err
 
 
-def test_rt_only_into_a_workbook_is_refused_before_download(price_server, tmp_path, run_cli):
+def test_rt_only_into_a_workbook_of_other_days_is_refused(price_server, tmp_path, run_cli):
+    # RT alone fills the RT column of the table's own hours; the template's day has none of them.
     book = tmp_path / "b.xlsx"
     workbook.new_workbook(book)
     before = book.read_bytes()
     code, out, err = run_cli(*FETCH_ERCOT, "--market", "rt", "--into", book)
-    assert code == 2 and "--market: the workbook plans on day-ahead prices" in err
-    assert book.read_bytes() == before and price_server.hits == []
+    assert code == 2 and "the real-time prices are for none of the table's hours" in err
+    assert book.read_bytes() == before
 
 
 def test_file_with_date_takes_only_that_day(tmp_path, run_cli):

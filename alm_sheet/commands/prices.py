@@ -73,9 +73,6 @@ def fetch_command(args):
                      what="workbook (--into)")
         if not Path(args.into).is_file():
             raise InputError("no such workbook (create it with 'alm-sheet new')", where=args.into)
-        if "DA" not in markets:
-            raise InputError("the workbook plans on day-ahead prices: use --market da or da,rt with "
-                             "--into (real-time prices alone cannot fill its table)", where="--market")
     elif args.output:
         check_output(args.output, inputs=[args.file] if args.file else (), suffixes=(".csv",),
                      what="CSV (-o)")
@@ -121,6 +118,9 @@ def fetch_command(args):
             tz, timezone = home.TIMEZONE, home.TIMEZONE.key
         origin = f"for {location} from {args.file}" if location else f"from {args.file}"
     hourly = table.to_hourly()
+    if args.into and markets == ("RT",):
+        # Real-time prices alone fill the RT column of the table's own hours (the plan stays on DA).
+        return _fill_rt(args, hourly, location or "local", tz, origin)
     if args.into:
         try:
             columns = hourly_columns(hourly, markets, location or "local", tz, max_gap_h=args.max_gap,
@@ -158,6 +158,26 @@ def _iso_of_location(location):
         if location and location in mod.LOCATIONS:
             return mod
     return None
+
+
+def _fill_rt(args, hourly, location, tz, origin):
+    from ..prices.into import fill_rt_store
+    from ..workbook import _store, save_workbook
+
+    if tz is UTC or getattr(tz, "key", None) is None:
+        zone_name = workbook_timezone(args.into)
+        if zone_name:
+            from zoneinfo import ZoneInfo
+
+            tz = ZoneInfo(zone_name)
+    hours, prices = hourly.series("RT", location)
+    store = _store(args.into)
+    notes = fill_rt_store(store, hours, prices, tz, max_gap_h=args.max_gap)
+    save_workbook(store.wb, args.into)
+    say(f"wrote RT prices {origin} into {args.into}")
+    for note in notes:
+        say(f"note: {note}")
+    return 0
 
 
 def say(text):
@@ -202,6 +222,8 @@ def hourly_columns(hourly, markets, location, tz, max_gap_h=0, notes=None):
     """Workbook columns for consecutive hours; every market must cover every hour, except that RT
     hours missing in runs of at most ``max_gap_h`` hours between two known hours are left empty
     (``None``), the gap rule of ``alm-sheet mpc``, which interpolates them; ``notes`` gets a line."""
+    from ..prices.into import short_inner_gaps
+
     series = {m: dict(zip((t.astimezone(UTC) for t in hourly.series(m, location)[0]),
                           hourly.series(m, location)[1].tolist())) for m in markets}
     hours = sorted(set().union(*[set(s) for s in series.values()]))
@@ -219,7 +241,7 @@ def hourly_columns(hourly, markets, location, tz, max_gap_h=0, notes=None):
                                             f"intervals")
     for m in markets:
         gaps = [h for h in expected if h not in series[m]]
-        if m == "RT" and gaps and _short_inner_gaps([h in series[m] for h in expected], max_gap_h):
+        if m == "RT" and gaps and short_inner_gaps([h in series[m] for h in expected], max_gap_h):
             shown = ", ".join(f"{h.astimezone(tz):%Y-%m-%d %H:%M}" for h in gaps[:8])
             if notes is not None:
                 notes.append(f"RT has no price for {len(gaps)} hour(s) at {location} ({shown}): left empty; "
@@ -241,19 +263,3 @@ def hourly_columns(hourly, markets, location, tz, max_gap_h=0, notes=None):
     for m in markets:
         columns[names[m]] = [series[m].get(h) for h in expected]
     return columns
-
-
-def _short_inner_gaps(known, max_gap_h):
-    """Whether every run of missing hours is at most ``max_gap_h`` long with a known hour on both sides."""
-    k, n = 0, len(known)
-    while k < n:
-        if known[k]:
-            k += 1
-            continue
-        end = k
-        while end < n and not known[end]:
-            end += 1
-        if k == 0 or end == n or end - k > max_gap_h:
-            return False
-        k = end
-    return True

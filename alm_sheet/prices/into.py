@@ -172,6 +172,62 @@ def fill_store(store, columns, location, timezone=None, reuse_by_hour=False, now
     return FillReport(n, len(old_hours), notes)
 
 
+def short_inner_gaps(known, max_gap_h):
+    """Whether every run of missing hours is at most ``max_gap_h`` long with a known hour on both sides."""
+    k, n = 0, len(known)
+    while k < n:
+        if known[k]:
+            k += 1
+            continue
+        end = k
+        while end < n and not known[end]:
+            end += 1
+        if k == 0 or end == n or end - k > max_gap_h:
+            return False
+        k = end
+    return True
+
+
+def fill_rt_store(store, rt_hours, rt_prices, tz, max_gap_h=3, now=None):
+    """Put real-time prices into the RT column of the hours the table already has (DA prices,
+    temperatures and the table's length stay as they are); returns notes.
+
+    ``rt_hours``: aware hour starts, ``rt_prices``: $/MWh, ``tz``: the workbook's time zone. Table
+    hours without an RT price are left empty when they form gaps of at most ``max_gap_h`` hours
+    between known ones (``alm-sheet mpc`` interpolates those); otherwise InputError, nothing written.
+    """
+    old_hours, _ = _old_table(store)
+    if not old_hours or not all(isinstance(h, dt.datetime) for h in old_hours):
+        raise InputError("real-time prices go by date and hour: the table needs date-time hour starts",
+                         where=store.label)
+    order = sorted(range(len(rt_hours)), key=lambda i: rt_hours[i])
+    local = [rt_hours[i].astimezone(tz).replace(tzinfo=None) for i in order]
+    fetched = dict(zip(_keyed(local), (float(rt_prices[i]) for i in order)))
+    values = [fetched.get(key) for key in _keyed([h.replace(second=0, microsecond=0) for h in old_hours])]
+    known = [v is not None for v in values]
+    n, found = len(values), sum(known)
+    span = f"{old_hours[0]:%Y-%m-%d %H:%M} to {old_hours[-1]:%Y-%m-%d %H:%M}"
+    if not found:
+        raise InputError(f"the real-time prices are for none of the table's hours ({span}): fetch those days, "
+                         f"or --market da,rt to replace the table", where=store.label)
+    if found < n and not short_inner_gaps(known, max_gap_h):
+        missing = [f"{h:%Y-%m-%d %H:%M}" for h, k in zip(old_hours, known) if not k]
+        raise InputError(f"no real-time price for {n - found} of the table's hours ({', '.join(missing[:6])}"
+                         f"{' ...' if len(missing) > 6 else ''}): gaps longer than {max_gap_h} h or at the ends "
+                         f"(see --max-gap)", where=store.label)
+    write_hourly_columns(store, {PRICE_COLUMNS["RT"]: values})
+    notes = [f"RT prices for {found} of the table's {n} hours ({span}); DA prices and temperatures unchanged"]
+    if found < n:
+        notes.append(f"{n - found} hour(s) without an RT price left empty: 'alm-sheet mpc' interpolates gaps of up "
+                     f"to {max_gap_h} h")
+    outside = len(fetched) - found
+    if outside > 0:
+        notes.append(f"{outside} fetched hour(s) outside the table were not used")
+    if _mark_stale(store, "mpc_solved_at", stale_status(now)):
+        notes.append("the MPC plan is now marked stale: run 'alm-sheet mpc' again before 'alm-sheet push'")
+    return notes
+
+
 def results_status(store):
     """The ``solver_status`` text of the Results (None when the workbook has no such cell); a plan
     made from other inputs than the workbook now holds reads as stale."""
