@@ -495,6 +495,11 @@ def write_plan(store: CellStore, plan: Plan, hourly: HourlyInputs, solved_at: st
         "n_hours": n,
         "inputs_digest": digest or "",
     }
+    for label, unit, row in ((label, unit, C.SUMMARY_ROW[name]) for name, label, unit in C.SUMMARY):
+        # Labels and units of this version (an older, longer unit would run under the charts).
+        if store.read_column(sheet, "C", row, row)[0] != (unit or None):
+            store.write_column(sheet, "A", row, [label])
+            store.write_column(sheet, "C", row, [unit])
     for name, row in C.SUMMARY_ROW.items():
         if name in formulas:
             fmt = "0.000##" if name == "price_to_dollars" else "0.00"
