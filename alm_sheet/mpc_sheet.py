@@ -229,7 +229,7 @@ def _power_price_chart(ws, n):
     cats = Reference(ws, min_col=1, min_row=FIRST_ROW, max_row=last)
     x_format, skip = hour_axis(ws.cell(FIRST_ROW, 1).value, ws.cell(last, 1).value, n)
     power = line_chart(ws, "MPC power against DA and RT prices (Figs. 6–7)", "kW", [6], HEADER_ROW, last, cats,
-                       x_format=x_format, y_min=0, size=(8, 18))
+                       x_title=None, x_format=x_format, y_min=0, size=(8, 18))  # (LO repeats an x title on top)
     skip_labels(power, skip)
     add_secondary_axis(power, ws, [2, 3], HEADER_ROW, last, "$/MWh")
     ws.add_chart(power, "E2")

@@ -317,7 +317,9 @@ def add_result_charts(wb, n_hours):
     chart("Room temperature and comfort zone (Fig. 4)", "°F",
           ["temp_elastic_f", "temp_inelastic_f", "result_comfort_min_f", "result_comfort_max_f"], CHART_ANCHORS[1],
           categories=ends, x_title="End of hour")
-    power = chart("Elastic power against price (Fig. 5)", "kW", ["power_elastic_kw"], CHART_ANCHORS[2], 0)
+    # No x title: LibreOffice repeats it above a chart with a secondary axis.
+    power = chart("Elastic power against price (Fig. 5)", "kW", ["power_elastic_kw"], CHART_ANCHORS[2], 0,
+                  x_title=None)
     add_secondary_axis(power, ws, [col_index(R["result_price"].letter)], header, last, f"Price ({_price_unit(wb)})")
     _results_print_layout(ws, last)
 
