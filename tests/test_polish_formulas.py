@@ -1,7 +1,6 @@
 """Formulas in input cells survive every run: 'optimize' in place keeps them, and the next command
 (optimize again, report, push's plan check, mpc) computes them with the `formulas` engine."""
 
-import shutil
 from pathlib import Path
 
 import openpyxl

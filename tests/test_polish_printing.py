@@ -1,8 +1,6 @@
 """Printing and charts: print areas, fit to one page wide, charts clear of cells and page breaks,
 dated axes on multi-day charts, the price unit, temperatures at the hour end (as in the report)."""
 
-import datetime as dt
-import shutil
 import subprocess
 from pathlib import Path
 
