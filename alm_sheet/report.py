@@ -109,9 +109,15 @@ def render_report(plan: Plan, hours, title: str, target, fmt: str | None = None)
             handles, names = handles + more[0], names + more[1]
         ax.legend(handles, names, loc="upper left", fontsize=8)
     fig.tight_layout()
-    with atomic_path(target) as tmp:
-        fig.savefig(tmp, format=fmt, dpi=110)
+    # Drawn in memory, written in one go: matplotlib's PDF writer fails twice over on a full disk.
+    import io
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=fmt, dpi=110)
     plt.close(fig)
+    with atomic_path(target) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(buffer.getbuffer())
     return target
 
 

@@ -50,3 +50,13 @@ def test_cbc_without_room_for_its_files_is_a_solver_error(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 4 and proc.stderr.count("\n") == 1, proc.stderr
     assert "--solver highs" in proc.stderr
+
+
+def test_a_pdf_report_without_room_is_one_line(tmp_path):
+    out = tmp_path / "r.pdf"
+    proc = subprocess.run([sys.executable, "-c", LIMITED, "report", str(HOT), "-o", str(out), "--solver", "highs"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr and proc.stderr.strip().splitlines()[-1].startswith(
+        f"alm-sheet: error: {out}: cannot write here")
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == []
