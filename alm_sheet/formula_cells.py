@@ -30,6 +30,7 @@ class FormulaCells:
         self._compiled = {}
         self._values = {}
         self._busy = set()
+        self._saw_date = False  # the formula being evaluated refers to a date-time cell
         self._sheets = {name.upper(): name for name in wb.sheetnames}
 
     # ----------------------------------------------------------------- public
@@ -61,12 +62,15 @@ class FormulaCells:
             raise InputError(f"its formula {formula[:40]!r} refers to itself (a circular reference)",
                              where=self._where(sheet, coord))
         self._busy.add(key)
+        outer, self._saw_date = getattr(self, "_saw_date", False), False  # per formula, nested ones too
         try:
             func = self._compile(formula, sheet, coord)
             args = [self._operand(name, sheet, coord, formula) for name in func.inputs]
+            from_dates = self._saw_date
             result = func(*args)
         finally:
             self._busy.discard(key)
+            self._saw_date = outer
         result = np.asarray(result, dtype=object)
         value = result.ravel()[0] if result.size else None
         if isinstance(value, XlError):
@@ -75,10 +79,14 @@ class FormulaCells:
             value = value.item()
         if isinstance(value, str) and value == "empty":  # schedula's EMPTY: a reference to an empty cell
             value = None
-        if cell.is_date and isinstance(value, (int, float)) and not isinstance(value, bool):
+        from openpyxl.styles.numbers import is_date_format
+
+        if (is_date_format(cell.number_format) or from_dates) and isinstance(value, (int, float)) \
+                and not isinstance(value, bool) and 0 < value < 2958466:
             from openpyxl.utils.datetime import from_excel
 
-            value = from_excel(value)
+            # =A4+1/24 is a date serial with float noise: to the second, as a spreadsheet shows it.
+            value = from_excel(round(value * 86400) / 86400)
         return value
 
     def _compile(self, formula, sheet, coord):
@@ -131,6 +139,7 @@ class FormulaCells:
             if isinstance(v, dt.datetime):
                 from openpyxl.utils.datetime import to_excel
 
+                self._saw_date = True  # a date plus a number is a date (=A4+1/24)
                 return to_excel(v)
             return v
 

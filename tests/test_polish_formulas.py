@@ -79,3 +79,23 @@ def test_formulas_saved_by_libreoffice_keep_working_after_optimize(tmp_path, run
         assert code == 0, (args, err)
         if args[0] == "optimize":
             assert out.split("->")[0] == first.split("->")[0]
+
+
+def test_hour_starts_as_formulas_are_dates(tmp_path, run_cli):
+    """=A4+1/24 down the hour column: dates to the second, so the hours follow by one hour."""
+    import datetime as dt
+
+    from alm_sheet.workbook import read_workbook
+
+    wb = openpyxl.load_workbook(HOT)
+    hs = wb["Hourly"]
+    for row in range(C.HOURLY_FIRST_ROW + 1, C.HOURLY_FIRST_ROW + 24):
+        hs[f"A{row}"] = f"=A{row - 1}+1/24"
+    src = tmp_path / "h.xlsx"
+    wb.save(src)
+    _, hourly, _ = read_workbook(src)
+    assert hourly.hour_start[1] == dt.datetime(2023, 8, 15, 1) and hourly.hour_start[23] == dt.datetime(2023, 8, 15, 23)
+    code, _, err = run_cli("optimize", src)
+    assert code == 0, err
+    code, _, err = run_cli("optimize", src)
+    assert code == 0, err
