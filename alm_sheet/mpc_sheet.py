@@ -130,8 +130,13 @@ def write_mpc_cells(store, result: MpcResult, solved_at: str):
         "mpc_objective": result.objective,
     }
     for name, header, letter, fmt in COLUMNS:
+        values = _plain(series[name])
+        if name == "mpc_hour_start":  # hour numbers stay numbers (a date format shows 24 as 1900-01-24)
+            from .sheetio import hour_cells
+
+            values, fmt = hour_cells(values)
         store.write_column(MPC_SHEET, letter, HEADER_ROW, [header])
-        store.write_column(MPC_SHEET, letter, FIRST_ROW, _plain(series[name]), fmt)
+        store.write_column(MPC_SHEET, letter, FIRST_ROW, values, fmt)
         store.set_name(name, _ref(MPC_SHEET, letter, FIRST_ROW, letter, last))
 
     # Snapshots: planned power, then the prices of the window it was solved with.

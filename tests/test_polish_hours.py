@@ -124,3 +124,18 @@ def test_backtest_comfort_profile_reads_hour_numbers_in_date_cells(tmp_path):
 
     book = _numbered(tmp_path / "n.xlsx", first=6, n=24, general=False)
     assert _hour_of_day_by_row(_store(book), [0, 1, 18]) == {0: 6, 1: 7, 18: 0}
+
+
+def test_the_mpc_sheet_shows_hour_numbers_as_numbers(tmp_path, run_cli):
+    book = _numbered(tmp_path / "n.xlsx", n=48, general=True)
+    wb = openpyxl.load_workbook(book)
+    for k in range(48):
+        wb["Hourly"][f"C{C.HOURLY_FIRST_ROW + k}"] = 30.0 + k % 24
+    wb.save(book)
+    code, _, err = run_cli("mpc", book, "--da-publish-hour", "none")
+    assert code == 0, err
+    ms = openpyxl.load_workbook(book)["MPC"]
+    from alm_sheet.mpc_sheet import FIRST_ROW
+
+    cells = [ms[f"A{FIRST_ROW + k}"] for k in range(48)]
+    assert [c.value for c in cells] == list(range(48)) and not any(c.is_date for c in cells)
