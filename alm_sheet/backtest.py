@@ -215,14 +215,17 @@ def read_heat_gain_profile(store, settings: Settings) -> Optional[HeatGainProfil
 
 
 def _hour_of_day_by_row(store, rows):
-    """{row k: hour of day}: the hour of its hour start in a date-time table, else k mod 24."""
-    from .sheetio import _cell, _resolve
+    """{row k: hour of day}: the hour of its hour start in a date-time table, h mod 24 for an hour
+    number h (docs/hours.md), else (no hour column filled) k mod 24."""
+    from .sheetio import _cell, _resolve, hour_of_day, hour_value
 
     ref = _resolve(store, "hour_start", required=False)
     starts = []
     if ref is not None:
         sheet, letter, r1, r2 = ref
-        starts = store.read_column(sheet, letter, r1, min(r2, r1 + rows[-1]))
+        starts = [hour_value(v) for v in store.read_column(sheet, letter, r1, min(r2, r1 + rows[-1]))]
+    if starts and all(isinstance(starts[k] if k < len(starts) else None, float) for k in rows):
+        return {k: hour_of_day(starts[k]) for k in rows}
     if not any(isinstance(v, dt.datetime) for v in starts):
         return {k: k % PROFILE_HOURS for k in rows}
     out = {}
@@ -235,12 +238,16 @@ def _hour_of_day_by_row(store, rows):
     return out
 
 
-def _hourly_by_utc(paths, location, market):
+def _hourly_by_utc(paths, location, market, tables=None):
+    """{UTC hour: price} of one market at one location over ``paths`` (``tables``: the files
+    already read, {path: PriceTable}, so DA and RT do not parse a big CSV twice)."""
     from .prices import read_prices
 
     out = {}
     for path in paths:
-        table = read_prices(path, location=None)
+        table = tables[path] if tables is not None and path in tables else read_prices(path, location=None)
+        if tables is not None:
+            tables[path] = table
         if location not in table.locations():
             continue
         hours, prices = table.series(market, location)
@@ -266,8 +273,9 @@ def load_season(price_paths, weather_path, location: str, start, days: int, sett
     start = start if isinstance(start, dt.date) else _parse_date(start)
     if not 1 <= days <= MAX_HOURS // 24:
         raise InputError(f"days must be 1..{MAX_HOURS // 24}, got {days}", where="--days")
-    da = _hourly_by_utc(price_paths, location, "DA")
-    rt = _hourly_by_utc(price_paths, rt_location or location, "RT")
+    tables = {}
+    da = _hourly_by_utc(price_paths, location, "DA", tables)
+    rt = _hourly_by_utc(price_paths, rt_location or location, "RT", tables)
     names = ", ".join(str(p) for p in price_paths)
     if not da and not rt:
         raise InputError(f"no prices for location {location!r}", where=names)

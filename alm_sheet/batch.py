@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -21,6 +21,7 @@ class BatchRow:
     cost_inelastic: Optional[float] = None
     savings_pct: Optional[float] = None
     discomfort_f_h: Optional[float] = None
+    warnings: tuple = ()
 
 
 def optimize_one(source: str, target: str, solver: str) -> BatchRow:
@@ -33,7 +34,7 @@ def optimize_one(source: str, target: str, solver: str) -> BatchRow:
     except Exception as exc:  # noqa: BLE001 - one unexpected failure must not end the batch
         return BatchRow(source, f"error: unexpected {type(exc).__name__}: {exc}", 1)
     return BatchRow(source, "ok", 0, target, plan.cost_elastic, plan.cost_inelastic, plan.savings_pct,
-                    plan.discomfort_f_h)
+                    plan.discomfort_f_h, tuple(getattr(plan, "warnings", ())))
 
 
 def run_batch(jobs_list, solver="cbc", jobs=None, progress=True):
@@ -53,14 +54,22 @@ def run_batch(jobs_list, solver="cbc", jobs=None, progress=True):
                 bar.update()
         else:
             pool = ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_sigint)
+            # At most one workbook per worker is handed to the pool: a submitted task is queued in
+            # the pool's call queue, where Ctrl-C can no longer cancel it.
+            waiting = list(jobs_list)
+            running = {}
             try:
-                futures = {pool.submit(optimize_one, s, t, solver): s for s, t in jobs_list}
-                for future in as_completed(futures):
-                    rows[futures[future]] = future.result()
-                    bar.update()
+                while waiting or running:
+                    while waiting and len(running) < jobs:
+                        source, target = waiting.pop(0)
+                        running[pool.submit(optimize_one, source, target, solver)] = source
+                    done, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        rows[running.pop(future)] = future.result()
+                        bar.update()
             except KeyboardInterrupt:
                 pool.shutdown(wait=True, cancel_futures=True)
-                for future, source in futures.items():
+                for future, source in running.items():
                     if future.done() and not future.cancelled() and source not in rows:
                         rows[source] = future.result()
                 raise
@@ -90,7 +99,10 @@ def format_summary(rows) -> str:
     for r in rows:
         state = "ok" if r.exit_code == 0 else ("NOT RUN" if r.exit_code == 130 else "FAILED")
         table.append((Path(r.file).name, state, num(r.cost_elastic, ",.2f"),
-                      num(r.cost_inelastic, ",.2f"), num(r.savings_pct, ".2f"), num(r.discomfort_f_h, ".3f")))
+                      num(r.cost_inelastic, ",.2f"),
+                      # no % against a baseline that costs nothing or earns money
+                      "n/a" if r.cost_inelastic is not None and r.cost_inelastic <= 0 else num(r.savings_pct, ".2f"),
+                      num(r.discomfort_f_h, ".3f")))
     widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
     lines = ["  ".join(cell.ljust(w) if i < 2 else cell.rjust(w) for i, (cell, w) in enumerate(zip(row, widths)))
              for row in table]

@@ -90,6 +90,11 @@ def _cell(store, sheet, letter, row, name=None):
 
 def _number(store, value, sheet, letter, row, name, allow_empty=False):
     if value is None or (isinstance(value, str) and not value.strip()):
+        merged = getattr(store, "merged_range", None)
+        merged = merged(sheet, letter, row) if merged is not None else None
+        if merged:
+            raise InputError(f"is part of the merged cells {merged}, whose value only the first cell keeps: "
+                             f"unmerge them and type a number here", _cell(store, sheet, letter, row, name))
         if allow_empty:
             return None
         raise InputError("is empty, a number is needed", _cell(store, sheet, letter, row, name))
@@ -145,15 +150,45 @@ def read_settings(store: CellStore):
 EXCEL_SERIAL_EPOCH = dt.datetime(1899, 12, 31)  # serial 1 = 1900-01-01 (below Excel's leap-year bug)
 
 
-def _hour_value(store, value, sheet, letter, row):
-    # Hour numbers typed into a date-formatted cell arrive as dates in January 1900 (serial n) or,
-    # for 0, as the time 00:00: give them back their number.
+def hour_value(value):
+    """An hour-start cell as the planner sees it: a naive datetime, or an hour number (float).
+
+    Hour numbers typed into a date-formatted cell arrive as dates in January 1900 (serial n) or,
+    for 0, as the time 00:00: they get their number back. Anything else is returned as it is.
+    An hour number h means the hour that starts at h mod 24 o'clock (see docs/hours.md).
+    """
     if isinstance(value, dt.time) and value == dt.time(0, 0):
         return 0.0
     if isinstance(value, dt.datetime) and value < dt.datetime(1900, 3, 1):
         serial = (value - EXCEL_SERIAL_EPOCH) / dt.timedelta(days=1)
         if serial == int(serial):
             return float(serial)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def hour_of_day(value) -> int | None:
+    """Hour of day (0..23) of an hour start: a datetime's hour, or an hour number h mod 24."""
+    value = hour_value(value)
+    if isinstance(value, dt.datetime):
+        return value.hour
+    if isinstance(value, float) and math.isfinite(value):
+        return int(value) % 24
+    return None
+
+
+def hour_cells(hours) -> tuple[list, str]:
+    """(values, number format) to write an hour-start column: date-times as dates, hour numbers
+    as plain whole numbers (a date format would show 24 as 1900-01-24)."""
+    if hours and not isinstance(hours[0], dt.datetime):
+        return [int(h) if float(h).is_integer() else float(h) for h in hours], "General"
+    return list(hours), "yyyy-mm-dd hh:mm"
+
+
+def _hour_value(store, value, sheet, letter, row):
+    if isinstance(value, (dt.time, dt.datetime)) or (isinstance(value, (int, float)) and not isinstance(value, bool)):
+        value = hour_value(value)
     if isinstance(value, dt.datetime):
         return value.replace(tzinfo=None) if value.tzinfo else value
     if isinstance(value, dt.date):
@@ -201,7 +236,15 @@ def check_hour_steps(store, hours, sheet, letter, first_row, timezone):
     else:
         for k in range(1, len(hours)):
             if not isinstance(hours[k], float) or hours[k] - hours[k - 1] != 1:
-                raise InputError(f"hour {hours[k]!r} does not follow {hours[k - 1]!r} by one hour",
+                hint = ""
+                if isinstance(hours[k], float) and 20000 < hours[k - 1] < 80000 and \
+                        abs((hours[k] - hours[k - 1]) * 24 - 1) < 1e-6:
+                    from openpyxl.utils.datetime import from_excel
+
+                    hint = (f": these look like Excel date serials ({hours[k]:.5g} = "
+                            f"{from_excel(hours[k]):%Y-%m-%d %H:%M}); format the column as dates "
+                            f"(yyyy-mm-dd hh:mm)")
+                raise InputError(f"hour {hours[k]!r} does not follow {hours[k - 1]!r} by one hour{hint}",
                                  _cell(store, sheet, letter, first_row + k, "hour_start"))
 
 
@@ -285,6 +328,9 @@ def read_inputs(store: CellStore):
     hourly = HourlyInputs(hours, price_da, t_out, lo, hi, price_rt, heat_gain_f=heat_gain)
 
     def where_hour(name, k):
+        if name == "comfort_min_f" and (cmin_hourly is None or np.isnan(cmin_hourly[k])) and \
+                cmax_hourly is not None and not np.isnan(cmax_hourly[k]) and "comfort_max_hourly_f" in columns:
+            name = "comfort_max_f"  # the per-hour cell the user typed, not the empty one beside it
         ref = columns.get(name) or columns.get(f"{name.replace('_f', '')}_hourly_f") or columns["price_da_per_mwh"]
         s, l, r1, _ = ref
         return _cell(store, s, l, r1 + k, name)
@@ -360,9 +406,35 @@ def plan_store(store: CellStore, solver: str = "cbc", now: dt.datetime | None = 
         plan = make_plan(settings, hourly, solver)
     except InfeasibleError as exc:
         raise InfeasibleError(f"{store.label}: {exc}") from None
+    _show_hour_numbers(store, hourly.hour_start)
+    plan.warnings = input_warnings(store, hourly)
     stamp = (now or dt.datetime.now()).strftime("%Y-%m-%d %H:%M:%S")
     write_plan(store, plan, hourly, stamp, digest=inputs_digest(settings, hourly))
     return plan
+
+
+def input_warnings(store: CellStore, hourly: HourlyInputs) -> list:
+    """Inputs that read but look wrong (the plan is still made): outdoor temperatures in °C."""
+    t_out = np.asarray(hourly.t_out_f, dtype=float)
+    out = []
+    if t_out.size and t_out.max() < 50 and -30 <= np.median(t_out) <= 40 and \
+            np.median(hourly.comfort_min_f) > t_out.max() + 15:
+        ref = store.name_ref("t_out_f") or "t_out_f"
+        out.append(f"{store.label}: the outdoor temperatures ({ref.replace('$', '')}, t_out_f) run "
+                   f"{t_out.min():g} to {t_out.max():g}: °C rather than °F? (°F = °C × 1.8 + 32)")
+    return out
+
+
+def _show_hour_numbers(store: CellStore, hours):
+    """Hour numbers typed into the template's date-formatted cells show as 1899-12-30 00:00,
+    1900-01-01 00:00, ...: give those cells a number format (same values, so the same plan)."""
+    if not hours or isinstance(hours[0], dt.datetime):
+        return
+    sheet, letter, r1, _ = _resolve(store, "hour_start")
+    raw = store.read_column(sheet, letter, r1, r1 + len(hours) - 1)
+    if any(isinstance(v, (dt.datetime, dt.time)) for v in raw):
+        values, fmt = hour_cells(hours)
+        store.write_column(sheet, letter, r1, values, fmt)
 
 
 def plan_is_current(store: CellStore) -> str | None:
@@ -396,7 +468,7 @@ def write_plan(store: CellStore, plan: Plan, hourly: HourlyInputs, solved_at: st
     store.clear(sheet, letters, first, stale_last)
 
     price_in_unit = list(np.asarray(hourly.price_da, dtype=float))
-    hours = list(hourly.hour_start)
+    hours, hour_format = hour_cells(list(hourly.hour_start))
     columns = {
         "result_hour_start": hours,
         "result_price": price_in_unit,
@@ -412,7 +484,8 @@ def write_plan(store: CellStore, plan: Plan, hourly: HourlyInputs, solved_at: st
     }
     for out in C.RESULT_COLUMNS:
         if out.name in columns:
-            store.write_column(sheet, out.letter, first, columns[out.name], out.number_format)
+            fmt = hour_format if out.name == "result_hour_start" else out.number_format
+            store.write_column(sheet, out.letter, first, columns[out.name], fmt)
     power_el = C.RESULT_BY_NAME["power_elastic_kw"].letter
     power_in = C.RESULT_BY_NAME["power_inelastic_kw"].letter
     for name, power_letter in (("cost_elastic_hour", power_el), ("cost_inelastic_hour", power_in)):
@@ -430,6 +503,11 @@ def write_plan(store: CellStore, plan: Plan, hourly: HourlyInputs, solved_at: st
         "n_hours": n,
         "inputs_digest": digest or "",
     }
+    for label, unit, row in ((label, unit, C.SUMMARY_ROW[name]) for name, label, unit in C.SUMMARY):
+        # Labels and units of this version (an older, longer unit would run under the charts).
+        if store.read_column(sheet, "C", row, row)[0] != (unit or None):
+            store.write_column(sheet, "A", row, [label])
+            store.write_column(sheet, "C", row, [unit])
     for name, row in C.SUMMARY_ROW.items():
         if name in formulas:
             fmt = "0.000##" if name == "price_to_dollars" else "0.00"

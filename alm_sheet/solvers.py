@@ -63,6 +63,8 @@ def solve(lp: LinearProgram, solver: str = "cbc", time_limit_s: float | None = N
     ``start`` ({column: value}) is a known schedule for a MILP; CBC starts its search from it (a
     feasible incumbent prunes the branch-and-bound tree). It never changes the optimum.
     """
+    if solver == "auto":  # as mpc and run: HiGHS for an LP, CBC for a part-load MILP
+        solver = "cbc" if lp.is_mip else "highs"
     if solver == "cbc":
         return _solve_cbc(lp, time_limit_s, start)
     if solver == "highs":
@@ -112,6 +114,9 @@ def _solve_cbc(lp: LinearProgram, time_limit_s, start=None):
         prob.solve(cmd)
     except pulp.PulpSolverError as exc:
         raise SolverError(f"CBC failed: {exc}") from exc
+    except OSError as exc:  # CBC talks through files in the temp folder: a full disk ends here
+        raise SolverError(f"CBC cannot write its files in the temp folder ({exc.strerror or exc}); free some "
+                          f"space there or use --solver highs") from None
     status = pulp.LpStatus[prob.status]
     if status != OPTIMAL:
         return Solution(INFEASIBLE if status == "Infeasible" else status, None, None, "cbc")

@@ -76,10 +76,27 @@ class OpenpyxlStore:
         self.label = label
         self._path = path
         self._cached = None  # data_only copy, loaded only if an input cell holds a formula
+        self._formulas = None
 
     def name_ref(self, name):
         defn = self.wb.defined_names.get(name)
+        for ws in self.wb.worksheets:  # Excel uses a sheet's own copy of a name on that sheet
+            local = ws.defined_names.get(name)
+            if local is not None and (defn is None or local.attr_text != defn.attr_text):
+                where = f" the workbook's points at {defn.attr_text}," if defn is not None else ""
+                raise InputError(f"defined name '{name}' is also defined on sheet {ws.title} only (pointing at "
+                                 f"{local.attr_text});{where} delete one of them in the Name Manager",
+                                 where=self.label)
         return None if defn is None else defn.attr_text
+
+    def merged_range(self, sheet, letter, row):
+        """'B8:B9' when ``letter``+``row`` is a hidden part of merged cells, else None."""
+        ws = self.wb[sheet]
+        coord = f"{letter}{row}"
+        for rng in ws.merged_cells.ranges:
+            if coord in rng and coord != rng.start_cell.coordinate:
+                return rng.coord
+        return None
 
     def has_sheet(self, sheet):
         return sheet in self.wb.sheetnames
@@ -99,21 +116,20 @@ class OpenpyxlStore:
         return values
 
     def _computed(self, sheet, letter, first_row, values):
-        """Replace formulas by the results the spreadsheet app stored with them."""
+        """Replace formulas by the results the spreadsheet app stored with them, or, when there is
+        none (openpyxl drops them when it saves, so after every in-place run), by the formula
+        computed with the `formulas` engine (:mod:`alm_sheet.formula_cells`)."""
+        if self._formulas is None:
+            from .formula_cells import FormulaCells
+
+            self._formulas = FormulaCells(self.wb, self._data_only, self.label)
+        return [self._formulas.value(sheet, f"{letter}{first_row + k}") if isinstance(v, str) and v.startswith("=")
+                else v for k, v in enumerate(values)]
+
+    def _data_only(self):
         if self._cached is None:
             self._cached = open_workbook(self._path, data_only=True)
-        ws = self._cached[sheet]
-        out = []
-        for k, v in enumerate(values):
-            if isinstance(v, str) and v.startswith("="):
-                cached = ws[f"{letter}{first_row + k}"].value
-                if cached is None:
-                    raise InputError(
-                        "holds a formula without a stored result; open and save the workbook in a spreadsheet "
-                        "app first, or type the value", where=f"{self.label}: {sheet}!{letter}{first_row + k}")
-                v = cached
-            out.append(v)
-        return out
+        return self._cached
 
     def write_column(self, sheet, letter, first_row, values, number_format=None, formula=False):
         ws = self.wb[sheet]
@@ -125,14 +141,15 @@ class OpenpyxlStore:
             cell.value = value
             if isinstance(value, str) and not formula:
                 cell.data_type = "s"  # text stays text, even when it starts with '='
-            if number_format:
+            if number_format and cell.number_format != number_format:  # a re-run: the style is there
                 cell.number_format = number_format
 
     def clear(self, sheet, letters, first_row, last_row):
         ws = self.wb[sheet]
-        for row in range(first_row, min(last_row, ws.max_row) + 1):
-            for letter in letters:
-                cell = ws.cell(row=row, column=col_index(letter))
+        cols = {col_index(letter) for letter in letters}
+        # Only the cells that exist (ws.cell would create every cell of the range to empty it).
+        for (row, col), cell in ws._cells.items():
+            if col in cols and first_row <= row <= last_row:
                 cell.value = None
 
     def add_sheet(self, sheet):
@@ -157,9 +174,38 @@ def _store(path, wb=None):
 
 
 def save_workbook(wb, target):
-    """Save atomically (temp file in the target's folder, renamed on success)."""
+    """Save atomically (temp file in the target's folder, renamed on success).
+
+    The zip is built in memory and written in one go: a zip file open on a disk that fills up
+    fails a second time when it is garbage-collected ('Exception ignored in ZipFile.__del__').
+    """
+    import gc
+    import sys
+
+    from lxml.etree import SerialisationError
+
+    from .atomic import OutputError
+
+    buffer = io.BytesIO()
+    reason = None
+    hook = sys.unraisablehook
+    # openpyxl writes each sheet to a temp file first; when that disk is full, the half-closed
+    # writers fail again when collected: keep those echoes quiet, the error below says it once.
+    sys.unraisablehook = lambda unraisable: None
+    try:
+        wb.save(buffer)
+    except (OSError, SerialisationError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+    finally:
+        if reason is not None:
+            gc.collect()  # the failed writers, now that no traceback holds them
+        sys.unraisablehook = hook
+    if reason is not None:
+        raise OutputError(f"cannot write here: no room for the workbook's temporary files ({reason})",
+                          where=str(target))
     with atomic_path(target) as tmp:
-        wb.save(tmp)
+        with open(tmp, "wb") as fh:
+            fh.write(buffer.getbuffer())
 
 
 def normalize_zip(data: bytes, fixed_core_time: bool = False) -> bytes:
@@ -235,30 +281,86 @@ def write_hourly_inputs(path, columns: dict, out_path=None):
 
 # --------------------------------------------------------------------------- charts
 
+# Three charts side by side above the table, right of the summary (A..C, units spilling into D):
+# anchored in row 2 (the title of A1 spills to the right), ending above the header row.
+CHART_ANCHORS = ("E2", "I2", "M2")
+CHART_SIZE_CM = (8.2, 10.2)  # height, width: 16 rows of 0.53 cm; four 13-wide columns
+
+
 def add_result_charts(wb, n_hours):
-    """Native line charts on the Results sheet (paper Figs. 3, 4 and 5); old ones are replaced."""
+    """Native line charts on the Results sheet (paper Figs. 3, 4 and 5); old ones are replaced.
+
+    Temperatures (T at the end of each hour) are drawn at the hour's end, as in the report: their
+    categories are the next row's hour start. Multi-day tables get dates, one label a day."""
     from openpyxl.chart import Reference
 
-    from .charts import add_secondary_axis, line_chart
+    from .charts import add_secondary_axis, hour_axis, line_chart, skip_labels
 
     ws = wb[C.RESULTS_SHEET]
     ws._charts = []
     first, last = C.RESULTS_FIRST_ROW, C.RESULTS_FIRST_ROW + n_hours - 1
     header = C.RESULTS_HEADER_ROW
     cats = Reference(ws, min_col=col_index("A"), min_row=first, max_row=last)
+    ends = Reference(ws, min_col=col_index("A"), min_row=first + 1, max_row=last + 1)
     R = C.RESULT_BY_NAME
+    x_format, skip = hour_axis(ws.cell(first, 1).value, ws.cell(last, 1).value, n_hours)
 
-    def chart(title, y_title, names, anchor, y_min=None):
-        made = line_chart(ws, title, y_title, [col_index(R[n].letter) for n in names], header, last, cats,
-                          x_format="hh:mm", y_min=y_min)
+    def chart(title, y_title, names, anchor, y_min=None, categories=cats, x_title="Hour"):
+        made = line_chart(ws, title, y_title, [col_index(R[n].letter) for n in names], header, last, categories,
+                          x_title=x_title, x_format=x_format, y_min=y_min, size=CHART_SIZE_CM)
+        skip_labels(made, skip)
         ws.add_chart(made, anchor)
         return made
 
-    chart("AC power: elastic vs inelastic (Fig. 3)", "kW", ["power_elastic_kw", "power_inelastic_kw"], "O3", 0)
+    chart("AC power: elastic vs inelastic (Fig. 3)", "kW", ["power_elastic_kw", "power_inelastic_kw"],
+          CHART_ANCHORS[0], 0)
     chart("Room temperature and comfort zone (Fig. 4)", "°F",
-          ["temp_elastic_f", "temp_inelastic_f", "result_comfort_min_f", "result_comfort_max_f"], "O19")
-    power = chart("Elastic power against price (Fig. 5)", "kW", ["power_elastic_kw"], "O35", 0)
-    add_secondary_axis(power, ws, [col_index(R["result_price"].letter)], header, last, "Price")
+          ["temp_elastic_f", "temp_inelastic_f", "result_comfort_min_f", "result_comfort_max_f"], CHART_ANCHORS[1],
+          categories=ends, x_title="End of hour")
+    # No x title: LibreOffice repeats it above a chart with a secondary axis.
+    power = chart("Elastic power against price (Fig. 5)", "kW", ["power_elastic_kw"], CHART_ANCHORS[2], 0,
+                  x_title=None)
+    add_secondary_axis(power, ws, [col_index(R["result_price"].letter)], header, last, f"Price ({_price_unit(wb)})")
+    _results_print_layout(ws, last)
+
+
+def _price_unit(wb) -> str:
+    """The Inputs price unit as the charts name it ($/MWh unless the workbook says ¢/kWh)."""
+    defn = wb.defined_names.get("price_unit")
+    try:
+        sheet, ref = defn.attr_text.replace("$", "").split("!")
+        value = wb[sheet.strip("'")][ref].value
+    except (AttributeError, KeyError, ValueError):
+        value = None
+    text = str(value or "").replace(" ", "").lower()
+    return "¢/kWh" if text in ("¢/kwh", "c/kwh", "cents/kwh") else "$/MWh"
+
+
+def input_print_layout(wb, n_hours):
+    """Inputs one landscape page wide, Hourly one portrait page wide (its header on every page)."""
+    from .printing import fit_to_page_width
+
+    if C.INPUTS_SHEET in wb.sheetnames:
+        inputs = wb[C.INPUTS_SHEET]
+        fit_to_page_width(inputs, "E", inputs.max_row, landscape=True)
+    if C.HOURLY_SHEET in wb.sheetnames:
+        from openpyxl.styles import Alignment
+
+        hs = wb[C.HOURLY_SHEET]
+        fit_to_page_width(hs, C.HOURLY_COLUMNS[-1].letter, C.HOURLY_FIRST_ROW + n_hours - 1,
+                          landscape=False, title_rows=f"{C.HOURLY_HEADER_ROW}:{C.HOURLY_HEADER_ROW}")
+        for col in C.HOURLY_COLUMNS:  # long headers on two lines, not cut by the next column
+            hs[f"{col.letter}{C.HOURLY_HEADER_ROW}"].alignment = Alignment(wrap_text=True, vertical="bottom")
+        hs.row_dimensions[C.HOURLY_HEADER_ROW].height = 30
+
+
+def _results_print_layout(ws, last_row):
+    from .printing import fit_to_page_width
+
+    input_print_layout(ws.parent, last_row - C.RESULTS_FIRST_ROW + 1)
+    ws.row_dimensions[C.RESULTS_HEADER_ROW].height = 30  # the wrapped two-line headers, not over row 17
+    fit_to_page_width(ws, C.RESULT_COLUMNS[-1].letter, max(last_row, C.RESULTS_HEADER_ROW), landscape=True,
+                      title_rows=f"{C.RESULTS_HEADER_ROW}:{C.RESULTS_HEADER_ROW}")
 
 
 # --------------------------------------------------------------------------- template
@@ -398,7 +500,8 @@ def new_workbook(target, overwrite=False):
     if target.exists() and not overwrite:
         raise InputError("already exists; use --force to overwrite it", where=str(target))
     if target.suffix.lower() not in (".xlsx",):
-        raise InputError("the template is an .xlsx workbook; give a name ending in .xlsx", where=str(target))
+        raise InputError("give a name ending in .xlsx (the template), .xlsm (with Excel buttons) or .ods (with "
+                         "Calc buttons)", where=str(target))
     with atomic_path(target) as tmp:
         tmp.write_bytes(template_bytes())
 

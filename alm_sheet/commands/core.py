@@ -21,7 +21,9 @@ def register(subparsers):
     p.add_argument("-o", "--output", help="write the result to this file instead of into the input (one input)")
     p.add_argument("--out-dir", help="write each result into this folder (same file names)")
     p.add_argument("--jobs", type=int, default=None, help="parallel workers for many workbooks (default: cores)")
-    p.add_argument("--solver", choices=SOLVERS, default="cbc", help="LP/MILP solver (default: PuLP's CBC)")
+    p.add_argument("--solver", choices=("auto",) + SOLVERS, default="cbc",
+                   help="LP/MILP solver: cbc (PuLP's CBC, default), highs, or auto (HiGHS for LPs, CBC for "
+                        "part-load MILPs)")
     p.add_argument("--summary-csv", help="also write the batch summary table as CSV")
     p.set_defaults(func=cmd_optimize)
 
@@ -29,7 +31,9 @@ def register(subparsers):
     p.add_argument("path", help="the workbook")
     p.add_argument("-o", "--output", help="report file (.png or .pdf); default: next to the workbook")
     p.add_argument("--format", choices=("png", "pdf"), help="report format (default: from -o, else png)")
-    p.add_argument("--solver", choices=SOLVERS, default="cbc")
+    p.add_argument("--solver", choices=("auto",) + SOLVERS, default="cbc",
+                   help="solver (cbc, highs or auto) for a plan made for the report, used only when the workbook has no current "
+                        "plan (default: cbc)")
     p.set_defaults(func=cmd_report)
 
 
@@ -64,7 +68,7 @@ WORKBOOK_SUFFIXES = (".xlsx", ".xlsm")
 
 
 def _targets(args):
-    from ..atomic import check_output
+    from ..atomic import check_output, refuse_in_place_copy
     from ..workbook import open_workbook
 
     paths = [Path(p) for p in args.paths]
@@ -93,6 +97,8 @@ def _targets(args):
     else:
         pairs = [(p, p) for p in paths]
     for source, target in pairs:
+        if args.output or args.out_dir:
+            refuse_in_place_copy(source, target, "-o" if args.output else "--out-dir")
         if source.suffix.lower() not in WORKBOOK_SUFFIXES:
             open_workbook(source)  # says what the file is (a Calc .ods, not a workbook, missing, ...)
         # Same kind of file as the input: an .xlsm's VBA project cannot live in an .xlsx.
@@ -111,14 +117,23 @@ def cmd_optimize(args):
     targets = _targets(args)
     if len(targets) == 1 and not args.summary_csv:
         row = optimize_one(targets[0][0], targets[0][1], args.solver)
+        for warning in row.warnings:
+            print(f"alm-sheet: warning: {warning}", file=sys.stderr)
         if row.exit_code:
             print(f"alm-sheet: {row.status}", file=sys.stderr)
             return row.exit_code
-        print(f"{row.file}: elastic ${row.cost_elastic:,.2f}, inelastic ${row.cost_inelastic:,.2f}, "
-              f"savings {row.savings_pct:.2f} %, discomfort {row.discomfort_f_h:.3f} °F·h -> {row.output}")
+        from ..money import money, savings_text
+
+        savings = f"{row.savings_pct:.2f} %" if row.cost_inelastic > 0 else \
+            savings_text(row.cost_inelastic, row.cost_elastic)
+        print(f"{row.file}: elastic {money(row.cost_elastic)}, inelastic {money(row.cost_inelastic)}, "
+              f"savings {savings}, discomfort {row.discomfort_f_h:.3f} °F·h -> {row.output}")
         return 0
     rows, interrupted = run_batch(targets, solver=args.solver, jobs=args.jobs)
     print(format_summary(rows))
+    for row in rows:
+        for warning in row.warnings:
+            print(f"alm-sheet: warning: {warning}", file=sys.stderr)
     if args.summary_csv:
         write_summary_csv(rows, args.summary_csv)
     if interrupted:
@@ -128,7 +143,6 @@ def cmd_optimize(args):
 
 
 def cmd_report(args):
-    from ..plan import make_plan
     from ..report import render_report
     from ..workbook import read_workbook
 
@@ -140,12 +154,30 @@ def cmd_report(args):
         raise InputError(f"the report is a .png or .pdf, not .{fmt}", where=args.output)
     target = Path(args.output) if args.output else source.with_suffix(f".report.{fmt}")
     check_output(target, inputs=[source], suffixes=(f".{fmt}",), what="report")
+    from ..stored_plan import read_stored_plan, stored_plan_status
+    from ..workbook import _store
+
+    store = _store(source)
     settings, hourly, info = read_workbook(source)
-    try:
-        plan = make_plan(settings, hourly, args.solver)
-    except InfeasibleError as exc:
-        raise InfeasibleError(f"{source}: {exc}") from None
+    why, shown = stored_plan_status(store, settings.price_factor)
     title = f"alm-sheet report: {source.name}" + (f" ({info['location']})" if info.get("location") else "")
+    if why is None:
+        plan = read_stored_plan(store, settings, hourly)  # what the Results say, not a new solve
+    else:
+        from .. import plan as planning
+
+        try:
+            plan = planning.make_plan(settings, hourly, args.solver)
+        except InfeasibleError as exc:
+            raise InfeasibleError(f"{source}: {exc}") from None
+        title += "\nnot the workbook's Results: a plan made for this report (run 'alm-sheet optimize')"
+        why = why.removeprefix("stale:").split("; run 'alm-sheet", 1)[0].strip()
+        from ..money import money
+
+        costs = f"the Results show {shown}, this report shows {money(plan.cost_elastic)} from" if shown else \
+            "the report shows"
+        print(f"alm-sheet: note: {source}: {why}: {costs} a plan made for it, not in the workbook (run "
+              f"'alm-sheet optimize' to update the workbook)", file=sys.stderr)
     render_report(plan, hourly.hour_start, title, target, fmt,
                   model=settings.model_text(per_hour_gain=hourly.heat_gain_f is not None))
     print(f"wrote {target}")

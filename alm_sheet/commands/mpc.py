@@ -36,7 +36,7 @@ def _loop_options(p):
     p.add_argument("--solver", choices=("auto",) + WINDOW_SOLVERS, default="auto",
                    help="auto: warm-started HiGHS for LPs, PuLP/CBC for part-load MILPs; "
                         "cbc / highs: rebuild the model every hour")
-    p.add_argument("--max-gap", type=int, default=3, help="longest RT gap (hours) filled by interpolation")
+    p.add_argument("--max-gap", type=int, default=3, help="longest RT gap (hours) filled by interpolation (default 3)")
     p.add_argument("--hindsight-time-limit", type=float, default=30.0, metavar="S",
                    help="time limit of the part-load (MILP) hindsight optimum over the whole table (default 30 s)")
     p.add_argument("--rt-gap-fill", choices=RT_GAP_FILLS, default="interpolate",
@@ -113,14 +113,19 @@ def cmd_mpc(args):
     from ..mpc_sheet import mpc_workbook
 
     if args.output:
+        from ..atomic import refuse_in_place_copy
+
+        refuse_in_place_copy(args.path, args.output, "-o")
         # The copy keeps the input's kind: an .xlsm's macros in a file named .xlsx will not open.
         kind = Path(args.path).suffix.lower()
         check_output(args.output, suffixes=(kind,) if kind in (".xlsx", ".xlsm") else (".xlsx", ".xlsm"),
                      what="output workbook")
     result = mpc_workbook(args.path, args.output, _options(args))
-    print(f"{args.path}: MPC over {result.n_hours} h: projected at DA ${result.cost_projected_da:,.2f}, "
-          f"realized at RT ${result.cost_realized_rt:,.2f}, hindsight ${result.cost_perfect_rt:,.2f}, "
-          f"inelastic ${result.cost_inelastic_rt:,.2f}, discomfort {result.discomfort_mpc_f_h:.3f} °F·h "
+    from ..money import money
+
+    print(f"{args.path}: MPC over {result.n_hours} h: projected at DA {money(result.cost_projected_da)}, "
+          f"realized at RT {money(result.cost_realized_rt)}, hindsight {money(result.cost_perfect_rt)}, "
+          f"inelastic {money(result.cost_inelastic_rt)}, discomfort {result.discomfort_mpc_f_h:.3f} °F·h "
           f"-> {args.output or args.path}")
     _print_compare(result)
     for note in result.notes:

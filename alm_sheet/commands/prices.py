@@ -44,6 +44,10 @@ def register(subparsers):
     p.add_argument("--reuse-by-hour", action="store_true",
                    help="--into: for fetched hours not in the table, copy the outdoor temperature "
                         "and comfort limits of the same clock hour instead of clearing them")
+    p.add_argument("--max-gap", type=int, default=3, metavar="H",
+                   help="--into: real-time hours missing in runs of at most H hours between two known "
+                        "ones are left empty for 'alm-sheet mpc' to interpolate, as it does (default 3; "
+                        "day-ahead prices must be complete)")
     p.set_defaults(func=fetch_command)
 
     q = subparsers.add_parser("locations", help="list the hubs and zones a price source knows")
@@ -96,14 +100,13 @@ def fetch_command(args):
         args.output = None  # "-o -" is standard output, as without -o
     if args.days < 1:
         raise InputError(f"must be at least 1, not {args.days}", where="--days")
+    if args.max_gap < 0:
+        raise InputError(f"must be 0 or more hours, not {args.max_gap}", where="--max-gap")
     if args.into:
         check_output(args.into, inputs=[args.file] if args.file else (), suffixes=(".xlsx", ".xlsm"),
                      what="workbook (--into)")
         if not Path(args.into).is_file():
             raise InputError("no such workbook (create it with 'alm-sheet new')", where=args.into)
-        if "DA" not in markets:
-            raise InputError("the workbook plans on day-ahead prices: use --market da or da,rt with "
-                             "--into (real-time prices alone cannot fill its table)", where="--market")
     elif args.output:
         check_output(args.output, inputs=[args.file] if args.file else (), suffixes=(".csv",),
                      what="CSV (-o)")
@@ -142,11 +145,20 @@ def fetch_command(args):
         markets = tuple(m for m in markets if m in table.markets()) or tuple(table.markets())
         tz = table.interval_start[0].tzinfo if len(table) else UTC
         timezone = None
+        home = _iso_of_location(location)
+        if home is not None and len(table) and all(
+                t.utcoffset() == t.astimezone(home.TIMEZONE).utcoffset() for t in table.interval_start[:48]):
+            # A hub of a known ISO whose offsets are that ISO's: its zone is the table's time zone.
+            tz, timezone = home.TIMEZONE, home.TIMEZONE.key
         origin = f"for {location} from {args.file}" if location else f"from {args.file}"
     hourly = table.to_hourly()
+    if args.into and markets == ("RT",):
+        # Real-time prices alone fill the RT column of the table's own hours (the plan stays on DA).
+        return _fill_rt(args, hourly, location or "local", tz, origin)
     if args.into:
         try:
-            columns = hourly_columns(hourly, markets, location or "local", tz)
+            columns = hourly_columns(hourly, markets, location or "local", tz, max_gap_h=args.max_gap,
+                                     notes=(gap_notes := []))
         except PriceSourceError as exc:
             if args.iso:
                 raise
@@ -159,7 +171,7 @@ def fetch_command(args):
         hours = columns["hour_start"]
         say(f"wrote {len(hours)} h ({hours[0]:%Y-%m-%d %H:%M} to {hours[-1]:%Y-%m-%d %H:%M}) of "
             f"{'/'.join(markets)} prices {origin} into {args.into}")
-        for note in report.notes:
+        for note in gap_notes + report.notes:
             say(f"note: {note}")
         return 0
     result = table if args.native else hourly
@@ -168,6 +180,37 @@ def fetch_command(args):
         say(f"wrote {len(result)} rows to {args.output}")
     else:
         sys.stdout.write(result.to_csv_text())
+    return 0
+
+
+def _iso_of_location(location):
+    """The price source module whose hub or zone list has ``location``, else None."""
+    from ..prices.fetch import SOURCES
+
+    for name in SOURCES:
+        mod = source_module(name)
+        if location and location in mod.LOCATIONS:
+            return mod
+    return None
+
+
+def _fill_rt(args, hourly, location, tz, origin):
+    from ..prices.into import fill_rt_store
+    from ..workbook import _store, save_workbook
+
+    if tz is UTC or getattr(tz, "key", None) is None:
+        zone_name = workbook_timezone(args.into)
+        if zone_name:
+            from zoneinfo import ZoneInfo
+
+            tz = ZoneInfo(zone_name)
+    hours, prices = hourly.series("RT", location)
+    store = _store(args.into)
+    notes = fill_rt_store(store, hours, prices, tz, max_gap_h=args.max_gap)
+    save_workbook(store.wb, args.into)
+    say(f"wrote RT prices {origin} into {args.into}")
+    for note in notes:
+        say(f"note: {note}")
     return 0
 
 
@@ -209,8 +252,12 @@ def fill_workbook(path, columns, location, timezone, reuse_by_hour):
     return report
 
 
-def hourly_columns(hourly, markets, location, tz):
-    """Workbook columns for consecutive hours; every market must cover every hour."""
+def hourly_columns(hourly, markets, location, tz, max_gap_h=0, notes=None):
+    """Workbook columns for consecutive hours; every market must cover every hour, except that RT
+    hours missing in runs of at most ``max_gap_h`` hours between two known hours are left empty
+    (``None``), the gap rule of ``alm-sheet mpc``, which interpolates them; ``notes`` gets a line."""
+    from ..prices.into import short_inner_gaps
+
     series = {m: dict(zip((t.astimezone(UTC) for t in hourly.series(m, location)[0]),
                           hourly.series(m, location)[1].tolist())) for m in markets}
     hours = sorted(set().union(*[set(s) for s in series.values()]))
@@ -222,18 +269,31 @@ def hourly_columns(hourly, markets, location, tz):
     while t <= hours[-1]:
         expected.append(t)
         t += dt.timedelta(hours=1)
+    incomplete = {}
+    for m, loc, start, n, n_expected in hourly.incomplete_hours:
+        incomplete.setdefault(m, []).append(f"{m} {loc} hour {start:%Y-%m-%d %H:%M%z} has {n} of {n_expected} "
+                                            f"intervals")
     for m in markets:
         gaps = [h for h in expected if h not in series[m]]
+        if m == "RT" and gaps and short_inner_gaps([h in series[m] for h in expected], max_gap_h):
+            shown = ", ".join(f"{h.astimezone(tz):%Y-%m-%d %H:%M}" for h in gaps[:8])
+            if notes is not None:
+                notes.append(f"RT has no price for {len(gaps)} hour(s) at {location} ({shown}): left empty; "
+                             f"'alm-sheet mpc' interpolates gaps of up to {max_gap_h} h")
+            incomplete.pop(m, None)  # an incomplete hour is one of those gaps
+            continue
         if gaps:
             shown = ", ".join(f"{h.astimezone(tz):%Y-%m-%d %H:%M%z}" for h in gaps[:8])
+            hint = f" (RT gaps of up to {max_gap_h} h between known hours are allowed: see --max-gap)" \
+                if m == "RT" else ""
             problems.append(f"{m} has no price for {len(gaps)} hour(s) at {location}: {shown}"
-                            + (" ..." if len(gaps) > 8 else ""))
-    for m, loc, start, n, n_expected in hourly.incomplete_hours:
-        problems.append(f"{m} {loc} hour {start:%Y-%m-%d %H:%M%z} has {n} of {n_expected} intervals")
+                            + (" ..." if len(gaps) > 8 else "") + hint)
+    for lines in incomplete.values():
+        problems.extend(lines)
     if problems:
         raise PriceSourceError("the workbook was not changed: " + "; ".join(problems))
     columns = {"hour_start": [h.astimezone(tz).replace(tzinfo=None) for h in expected]}
     names = {"DA": "price_da_per_mwh", "RT": "price_rt_per_mwh"}
     for m in markets:
-        columns[names[m]] = [series[m][h] for h in expected]
+        columns[names[m]] = [series[m].get(h) for h in expected]
     return columns
