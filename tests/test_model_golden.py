@@ -2,7 +2,8 @@
 generalized model reached the LP, the baseline, the loop and the backtest: per-hour power and
 temperatures, totals and explanations of every sample workbook, three MPC runs on the week sample
 and a three-day backtest, to 1e-9 (numbers recorded by tests/fixtures/model/make_golden.py on
-the unchanged code)."""
+the unchanged code). The explanation sentences were re-recorded once, when the [polish] issue's
+item 3 made them name pre-cooling and warm/cold starts; every number stayed as recorded."""
 
 import json
 import sys
