@@ -16,6 +16,7 @@ COMMAND_MODULES = (
     "alm_sheet.commands.mpc",
     "alm_sheet.commands.spreadsheet",
     "alm_sheet.commands.run",
+    "alm_sheet.commands.fleet",
 )
 
 

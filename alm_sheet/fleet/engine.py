@@ -1,0 +1,180 @@
+"""The edge that runs fleet chunks on Dask distributed (the only module of the fleet that imports Dask).
+
+- default: a ``LocalCluster`` of worker *processes* on this machine (``--workers N``, default the
+  CPU count, one thread each: the solvers are single-threaded and the GIL would serialize them);
+- ``--scheduler tcp://HOST:8786``: the same tasks on a running cluster (``dask scheduler`` and
+  ``dask worker tcp://HOST:8786`` on each machine; every machine needs the same alm-sheet).
+
+Tasks are pure functions of their arguments (a chunk of homes and the series of its locations), so
+a task lost with a worker is simply run again by the scheduler and gives the same bits; a chunk's
+result is taken once, by chunk index, so nothing is counted twice. Results are handed to the
+caller as they complete (the caller spools them to disk), with a bounded number of tasks in flight
+so the client's memory stays flat however large the fleet is.
+
+:class:`SerialEngine` runs the same tasks in-process, in order (tests of the core, ``--workers 0``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import uuid
+
+
+class TaskFailure:
+    """A task that failed for good on the cluster (its chunk's homes are reported, not lost)."""
+
+    def __init__(self, message):
+        self.message = message
+
+    def __str__(self):
+        return self.message
+
+
+class SerialEngine:
+    """The tasks in this process, in order: same results as the cluster (tests, ``--workers 0``)."""
+
+    name = "in-process"
+    n_workers = 1
+
+    def stream(self, func, tasks):
+        for index, args in tasks:
+            yield index, func(*args)
+
+    def map(self, func, arg_lists):
+        return [func(*args) for args in arg_lists]
+
+    def close(self):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class DaskEngine:
+    """Chunks as Dask tasks on a LocalCluster (``workers``) or a running scheduler (``scheduler``)."""
+
+    def __init__(self, scheduler=None, workers=None, timeout_s=30):
+        from distributed import Client, LocalCluster
+
+        from ..errors import InputError
+
+        self.cluster = None
+        if scheduler:
+            try:
+                self.client = Client(scheduler, timeout=timeout_s)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise InputError(f"cannot reach the Dask scheduler: {exc}", where="--scheduler") from None
+            self.name = f"scheduler {scheduler}"
+        else:
+            n = workers or os.cpu_count() or 1
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                        silence_logs=logging.ERROR)
+            self.client = Client(self.cluster)
+            self.name = f"local cluster of {n} worker process{'es' if n > 1 else ''}"
+        self.token = uuid.uuid4().hex[:12]  # task keys of this run never collide with another's
+
+    @property
+    def n_workers(self):
+        return max(1, sum(self.client.nthreads().values()))
+
+    def stream(self, func, tasks, window=None):
+        """Yield (index, result) as tasks complete; at most ``window`` tasks in flight (default
+        4 per worker thread). ``tasks``: iterable of (index, args)."""
+        from distributed import as_completed
+
+        window = window or 4 * self.n_workers
+        tasks = iter(tasks)
+        pending = as_completed()
+        index_of = {}
+        done = set()
+
+        def submit_next():
+            for index, args in tasks:
+                future = self.client.submit(func, *args, key=f"{func.__name__}-{self.token}-{index}", pure=False)
+                index_of[future.key] = index
+                pending.add(future)
+                return True
+            return False
+
+        for _ in range(window):
+            if not submit_next():
+                break
+        for future in pending:
+            index = index_of.pop(future.key)
+            try:
+                result = future.result()
+            except Exception as exc:  # noqa: BLE001 - failed for good (e.g. KilledWorker): the caller reports it
+                result = TaskFailure(f"{type(exc).__name__}: {exc}")
+            future.release()
+            if index not in done:  # each chunk once, whatever the scheduler did
+                done.add(index)
+                yield index, result
+            submit_next()
+
+    def map(self, func, arg_lists):
+        """Run every task and return the results in order (one coordination iteration)."""
+        self.token_round = getattr(self, "token_round", 0) + 1
+        futures = [self.client.submit(func, *args, key=f"{func.__name__}-{self.token}-{self.token_round}-{i}",
+                                      pure=False) for i, args in enumerate(arg_lists)]
+        try:
+            return self.client.gather(futures)
+        finally:
+            for f in futures:
+                f.release()
+
+    def close(self):
+        try:
+            self.client.close()
+        finally:
+            if self.cluster is not None:
+                self.cluster.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def make_engine(scheduler=None, workers=None):
+    """``workers == 0``: in-process; else a DaskEngine (local cluster or ``scheduler``)."""
+    if not scheduler and workers == 0:
+        return SerialEngine()
+    return DaskEngine(scheduler, workers)
+
+
+# --------------------------------------------------------------------------- workbook batches
+
+def run_batch_on_cluster(jobs_list, solver="cbc", scheduler=None, progress=True):
+    """``alm-sheet optimize *.xlsx --scheduler``: each workbook is a task (``optimize_one``).
+
+    The workers open the files themselves, so every path must name the same file on every worker
+    (a shared folder mounted at the same path); paths are made absolute here, since a worker's
+    current folder is not the client's. Returns BatchRows in input order (as ``run_batch``).
+    """
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from ..batch import BatchRow, optimize_one
+
+    absolute = [(str(Path(s).resolve()), str(Path(t).resolve())) for s, t in jobs_list]
+    rows = {}
+    with make_engine(scheduler) as engine, \
+            tqdm(total=len(jobs_list), unit="workbook", disable=None if progress else True) as bar:
+        tasks = ((i, (s, t, solver)) for i, (s, t) in enumerate(absolute))
+        try:
+            for i, row in engine.stream(optimize_one, tasks):
+                if isinstance(row, TaskFailure):
+                    row = BatchRow(jobs_list[i][0], f"error: the task failed on the cluster: {row}", 1)
+                row.file, row.output = jobs_list[i][0], jobs_list[i][1] if row.output else None
+                rows[i] = row
+                bar.update()
+        except KeyboardInterrupt:
+            return [rows.get(i) or BatchRow(s, "not started: interrupted by Ctrl-C", 130)
+                    for i, (s, _) in enumerate(jobs_list)], True
+    return [rows[i] for i in range(len(jobs_list))], False

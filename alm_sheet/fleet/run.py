@@ -1,0 +1,294 @@
+"""The ``alm-sheet fleet`` pipeline: read the fleet, load the data, run the chunks, coordinate the
+cap, and hand the outputs what they need — with the client's memory flat in the fleet's size.
+
+1. FLEET.csv (:mod:`.homes`); bad rows become reported homes.
+2. One series per (location, station) (:mod:`.series`); homes whose data cannot be loaded are
+   reported the same way.
+3. The good homes in chunks of ``chunk_size`` (fixed, not tied to the number of workers, so a
+   local run and a cluster run compute exactly the same tasks) run on the engine; each chunk's
+   result is pickled into the spool folder as it completes (:class:`Spool`), keyed by chunk index,
+   so a chunk run twice (a worker lost mid-task) is stored once.
+4. The aggregate is summed from the spool in chunk order (the same bits whatever order the tasks
+   completed in), one chunk in memory at a time.
+5. With a cap, each day is coordinated by :func:`.coordinate.coordinate_day` (ADMM); its home
+   steps are tasks too, and a day needs N × 24 numbers in the client.
+"""
+
+from __future__ import annotations
+
+import pickle
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from ..errors import InputError
+from ..plan import hourly_cost
+from .coordinate import DEFAULT_MAX_ITER, DEFAULT_TOL, HomeDay, coordinate_day, steps_chunk
+from .homes import BadHome, read_fleet
+from .series import load_fleet_series
+from .simulate import STRATEGIES, comfort, discomfort, driving_temperature, failed_row, run_chunk, simulate_day
+
+DEFAULT_CHUNK_SIZE = 20
+
+
+@dataclass(frozen=True)
+class FleetOptions:
+    strategy: str = "day-ahead"
+    solver: str = "highs"  # back-end of the day-ahead LPs (cbc or highs); the MPC uses its warm HiGHS
+    fleet_peak_kw: Optional[float] = None
+    tol: float = DEFAULT_TOL  # ADMM stopping tolerance, relative to the cap
+    max_iter: int = DEFAULT_MAX_ITER
+    chunk_size: int = DEFAULT_CHUNK_SIZE
+
+    def validate(self):
+        if self.strategy not in STRATEGIES:
+            raise InputError(f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}",
+                             where="--strategy")
+        if self.fleet_peak_kw is not None:
+            if not self.fleet_peak_kw > 0:
+                raise InputError(f"the fleet peak must be > 0 kW, got {self.fleet_peak_kw:g}", where="--fleet-peak-kw")
+            if self.strategy != "day-ahead":
+                raise InputError("the fleet peak coordinates the day-ahead plans; use --strategy day-ahead with it",
+                                 where="--fleet-peak-kw")
+        if not 0 < self.tol < 1:
+            raise InputError(f"the coordination tolerance must be between 0 and 1, got {self.tol:g}",
+                             where="--coordination-tol")
+        if self.max_iter < 1:
+            raise InputError(f"the iteration limit must be >= 1, got {self.max_iter}", where="--max-iterations")
+        if self.chunk_size < 1:
+            raise InputError(f"the chunk size must be >= 1 home, got {self.chunk_size}", where="--chunk-size")
+        return self
+
+
+class Spool:
+    """Chunk results on disk, one pickle per chunk index, written as they arrive."""
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def path(self, index):
+        return self.folder / f"chunk_{index:07d}.pkl"
+
+    def put(self, index, result):
+        target = self.path(index)
+        if target.exists():
+            return False  # the same chunk again (re-run after a lost worker): stored once
+        tmp = target.with_suffix(".tmp")
+        with open(tmp, "wb") as fh:
+            pickle.dump(result, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        tmp.replace(target)
+        return True
+
+    def get(self, index):
+        with open(self.path(index), "rb") as fh:
+            return pickle.load(fh)
+
+
+@dataclass
+class FleetResult:
+    """What the outputs need. Per-home rows are read back from the spool by :meth:`rows`."""
+
+    fleet_path: str
+    options: FleetOptions
+    hour_start: tuple  # aware local datetimes
+    price_per_mwh: np.ndarray  # mean settlement price over the homes, $/MWh
+    load_baseline_kw: np.ndarray
+    load_program_kw: np.ndarray
+    load_uncoordinated_kw: Optional[np.ndarray]
+    cap_price_per_mwh: Optional[np.ndarray]
+    n_chunks: int
+    spool: Spool
+    bad: list  # BadHome: rows that did not run (file or data problems)
+    totals: dict
+    coordination: list = field(default_factory=list)  # per day: dict(day, iterations, converged, ...)
+    overrides: dict = field(default_factory=dict)  # home_id -> coordinated program KPIs
+    engine: str = ""
+
+    def rows(self):
+        """Every home's scorecard row (good and bad), in FLEET.csv line order."""
+        bad = iter(sorted(self.bad, key=lambda b: b.line))
+        pending = next(bad, None)
+        for i in range(self.n_chunks):
+            for row in self.spool.get(i).rows:
+                while pending is not None and pending.line < row["line"]:
+                    yield failed_row(pending.home_id, pending.line, "", f"{pending.where}: {pending.message}")
+                    pending = next(bad, None)
+                yield self._with_override(row)
+        while pending is not None:
+            yield failed_row(pending.home_id, pending.line, "", f"{pending.where}: {pending.message}")
+            pending = next(bad, None)
+
+    def _with_override(self, row):
+        extra = self.overrides.get(row["home_id"])
+        if extra is None:
+            return row
+        row = dict(row)
+        row.update(extra)
+        return row
+
+
+def run_fleet(fleet_path, price_paths, weather_path, start, days, options: FleetOptions, engine, spool_dir,
+              timezone=None, progress=True, on_chunk=None) -> FleetResult:
+    """Run the fleet (see module doc). ``on_chunk(index)`` is called as each chunk is stored."""
+    from tqdm import tqdm
+
+    options.validate()
+    fleet = read_fleet(fleet_path)
+    series, errors = load_fleet_series(fleet.homes, price_paths, weather_path, start, days, timezone)
+    bad = list(fleet.bad)
+    good = []
+    for home in fleet.homes:
+        key = (home.location, home.station)
+        where = f"{fleet.path}, line {home.line}"
+        if key not in series:
+            bad.append(BadHome(home.home_id, home.line, where, errors[key]))
+        elif options.fleet_peak_kw is not None and home.settings.min_part_load > 0:
+            bad.append(BadHome(home.home_id, home.line, where, "a part-load unit (min_part_load > 0, a MILP) cannot "
+                                                               "take part in the ADMM coordination of --fleet-peak-kw"))
+        else:
+            good.append(home)
+    if not good:
+        first = sorted(bad, key=lambda b: b.line)[0] if bad else None
+        raise InputError(f"no home can run; the first: {first}" if first else "no homes", where=str(fleet_path))
+    grid = next(iter(series.values()))
+    n = grid.n_hours
+    size = options.chunk_size
+    chunks = [good[i:i + size] for i in range(0, len(good), size)]
+    spool = Spool(spool_dir)
+
+    def tasks():
+        for i, homes in enumerate(chunks):
+            used = {(h.location, h.station) for h in homes}
+            yield i, (i, homes, {k: series[k] for k in used}, options.strategy, options.solver, n)
+
+    from .engine import TaskFailure
+
+    with tqdm(total=len(good), unit="home", desc="fleet", disable=None if progress else True) as bar:
+        for index, result in engine.stream(run_chunk, tasks()):
+            if isinstance(result, TaskFailure):
+                homes = chunks[index]
+                from .simulate import ChunkResult
+
+                result = ChunkResult(index, [failed_row(h.home_id, h.line, h.location,
+                                                        f"the task failed on the cluster: {result}") for h in homes],
+                                     np.zeros(n), np.zeros(n), np.zeros(n), 0)
+            spool.put(index, result)
+            bar.update(len(chunks[index]))
+            if on_chunk is not None:
+                on_chunk(index)
+
+    # The aggregate, in chunk order.
+    load_b, load_p, price_sum, n_ok = np.zeros(n), np.zeros(n), np.zeros(n), 0
+    totals = {k: 0.0 for k in ("cost_baseline_usd", "cost_program_usd", "energy_baseline_kwh", "energy_program_kwh",
+                               "discomfort_baseline_f_h", "discomfort_program_f_h")}
+    ok_ids = []
+    failed_at_run = 0
+    for i in range(len(chunks)):
+        chunk = spool.get(i)
+        load_b += chunk.load_baseline_kw
+        load_p += chunk.load_program_kw
+        price_sum += chunk.price_sum
+        n_ok += chunk.n_ok
+        for row in chunk.rows:
+            if row["status"] != "ok":
+                failed_at_run += 1
+                continue
+            ok_ids.append(row["home_id"])
+            for key in totals:
+                totals[key] += row[key]
+    price = price_sum / max(n_ok, 1)
+    totals.update(homes=n_ok, homes_failed=len(bad) + failed_at_run, homes_in_file=len(fleet.homes) + len(fleet.bad),
+                  home_days=n_ok * int(days), hours=n, strategy=options.strategy)
+    result = FleetResult(str(fleet_path), options, grid.hour_start, price, load_b, load_p, None, None, len(chunks),
+                         spool, bad, totals, engine=getattr(engine, "name", ""))
+    if options.fleet_peak_kw is not None:
+        ok = set(ok_ids)
+        _coordinate(result, [h for h in good if h.home_id in ok], series, grid, engine, progress)
+    return result
+
+
+def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
+    """Coordinate the cap day by day (ADMM) and put the coordinated program into ``result``."""
+    from tqdm import tqdm
+
+    options = result.options
+    cap = float(options.fleet_peak_kw)
+    n_homes, n = len(homes), grid.n_hours
+    if not n_homes:
+        raise InputError("no home can be coordinated", where="--fleet-peak-kw")
+    td = [driving_temperature(h, series[(h.location, h.station)]) for h in homes]
+    prices = [series[(h.location, h.station)].price_da for h in homes]
+    cmins, cmaxs = zip(*(comfort(h, n) for h in homes))
+    t_now = np.array([h.settings.t_initial_f for h in homes], dtype=float)
+    p_prev = [h.settings.p_initial_kw for h in homes]
+    kpi = {k: np.zeros(n_homes) for k in ("cost", "energy", "peak", "discomfort")}
+    load = np.zeros(n)
+    cap_price = np.zeros(n)
+    size = options.chunk_size
+    spans = [(i, min(i + size, n_homes)) for i in range(0, n_homes, size)]
+    day = grid.day
+    for d in np.unique(day):
+        idx = np.flatnonzero(day == d)
+        a, b = int(idx[0]), int(idx[-1]) + 1
+        days = [HomeDay(h.settings, prices[i][a:b], td[i][a:b], cmins[i][a:b], cmaxs[i][a:b], float(t_now[i]),
+                        p_prev[i]) for i, h in enumerate(homes)]
+
+        def solve_steps(rho, targets):
+            parts = engine.map(steps_chunk, [(days[i:j], rho, None if targets is None else targets[i:j])
+                                             for i, j in spans])
+            return np.concatenate(parts, axis=0)
+
+        mean_price = float(np.mean([p[a:b].mean() for p in prices]))
+        with tqdm(desc=f"cap day {int(d) + 1}", unit="it", disable=None if progress else True) as bar:
+            out = coordinate_day(solve_steps, n_homes, b - a, cap, mean_price, options.tol, options.max_iter,
+                                 progress=lambda it, pr, du: (bar.update(), bar.set_postfix(kW=f"{max(pr, du):.3g}")))
+        result.coordination.append({"day": f"{grid.hour_start[a]:%Y-%m-%d}", "iterations": out.iterations,
+                                    "converged": out.converged, "primal_residual_kw": out.primal_residual_kw,
+                                    "dual_residual_kw": out.dual_residual_kw,
+                                    "peak_kw": float(out.power_kw.sum(axis=0).max())})
+        for i, h in enumerate(homes):
+            p = out.power_kw[i]
+            temp = simulate_day(h, td[i][a:b], p, t_now[i])
+            kpi["cost"][i] += float(hourly_cost(prices[i][a:b], p).sum())
+            kpi["energy"][i] += float(p.sum())
+            kpi["peak"][i] = max(kpi["peak"][i], float(p.max()))
+            kpi["discomfort"][i] += float(discomfort(temp, cmins[i][a:b], cmaxs[i][a:b]).sum())
+            t_now[i], p_prev[i] = float(temp[-1]), float(p[-1])
+        load[a:b] = out.power_kw.sum(axis=0)
+        cap_price[a:b] = out.cap_price_per_mwh
+    # Per home: the coordinated program replaces the uncoordinated one; the latter stays as columns.
+    totals = result.totals
+    totals["cost_uncoordinated_usd"] = totals["cost_program_usd"]
+    totals["energy_uncoordinated_kwh"] = totals["energy_program_kwh"]
+    totals["discomfort_uncoordinated_f_h"] = totals["discomfort_program_f_h"]
+    result.load_uncoordinated_kw = result.load_program_kw
+    coordinated = {h.home_id: i for i, h in enumerate(homes)}
+    sums = {"cost_program_usd": 0.0, "energy_program_kwh": 0.0, "discomfort_program_f_h": 0.0}
+    for c in range(result.n_chunks):
+        for row in result.spool.get(c).rows:
+            i = coordinated.get(row["home_id"])
+            if i is None:
+                continue
+            cost = float(kpi["cost"][i])
+            result.overrides[row["home_id"]] = {
+                "cost_program_usd": cost, "savings_usd": row["cost_baseline_usd"] - cost,
+                "savings_pct": 0.0 if row["cost_baseline_usd"] == 0 else
+                (row["cost_baseline_usd"] - cost) / abs(row["cost_baseline_usd"]) * 100.0,
+                "energy_program_kwh": float(kpi["energy"][i]), "peak_program_kw": float(kpi["peak"][i]),
+                "discomfort_program_f_h": float(kpi["discomfort"][i]),
+                "cost_uncoordinated_usd": row["cost_program_usd"], "peak_uncoordinated_kw": row["peak_program_kw"],
+            }
+            sums["cost_program_usd"] += cost
+            sums["energy_program_kwh"] += float(kpi["energy"][i])
+            sums["discomfort_program_f_h"] += float(kpi["discomfort"][i])
+    totals.update(sums)
+    result.load_program_kw = load
+    result.cap_price_per_mwh = cap_price
+    totals["coordination_cost_usd"] = totals["cost_program_usd"] - totals["cost_uncoordinated_usd"]
+    totals["fleet_peak_cap_kw"] = cap
+    totals["coordination_iterations"] = int(sum(c["iterations"] for c in result.coordination))
+    totals["coordination_converged"] = all(c["converged"] for c in result.coordination)
+    totals["coordination_tol"] = options.tol
