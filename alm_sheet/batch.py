@@ -36,11 +36,17 @@ def optimize_one(source: str, target: str, solver: str) -> BatchRow:
                     plan.discomfort_f_h)
 
 
-def run_batch(jobs_list, solver="cbc", jobs=None, progress=True):
+def run_batch(jobs_list, solver="cbc", jobs=None, progress=True, scheduler=None):
     """``jobs_list``: [(source, target)]. Returns (BatchRows of the finished ones in input order,
     interrupted). Ctrl-C cancels what has not started, lets running workbooks finish (their
-    files are written atomically) and returns what was done."""
+    files are written atomically) and returns what was done. ``scheduler``: a running Dask
+    scheduler's address; the workbooks are then tasks on its workers (docs/fleet.md)."""
     from tqdm import tqdm
+
+    if scheduler:
+        from .fleet.engine import run_batch_on_cluster
+
+        return run_batch_on_cluster(jobs_list, solver, scheduler, progress)
 
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(jobs_list)))
     rows = {}

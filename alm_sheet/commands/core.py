@@ -23,6 +23,8 @@ def register(subparsers):
     p.add_argument("--jobs", type=int, default=None, help="parallel workers for many workbooks (default: cores)")
     p.add_argument("--solver", choices=SOLVERS, default="cbc", help="LP/MILP solver (default: PuLP's CBC)")
     p.add_argument("--summary-csv", help="also write the batch summary table as CSV")
+    p.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                   help="run the workbooks on this Dask scheduler's workers (files at the same path on every worker)")
     p.set_defaults(func=cmd_optimize)
 
     p = subparsers.add_parser("report", help="one-page PNG/PDF report of a workbook's plan")
@@ -109,7 +111,7 @@ def cmd_optimize(args):
     from ..batch import format_summary, optimize_one, run_batch, write_summary_csv
 
     targets = _targets(args)
-    if len(targets) == 1 and not args.summary_csv:
+    if len(targets) == 1 and not args.summary_csv and not args.scheduler:
         row = optimize_one(targets[0][0], targets[0][1], args.solver)
         if row.exit_code:
             print(f"alm-sheet: {row.status}", file=sys.stderr)
@@ -117,7 +119,7 @@ def cmd_optimize(args):
         print(f"{row.file}: elastic ${row.cost_elastic:,.2f}, inelastic ${row.cost_inelastic:,.2f}, "
               f"savings {row.savings_pct:.2f} %, discomfort {row.discomfort_f_h:.3f} °F·h -> {row.output}")
         return 0
-    rows, interrupted = run_batch(targets, solver=args.solver, jobs=args.jobs)
+    rows, interrupted = run_batch(targets, solver=args.solver, jobs=args.jobs, scheduler=args.scheduler)
     print(format_summary(rows))
     if args.summary_csv:
         write_summary_csv(rows, args.summary_csv)

@@ -7,7 +7,7 @@ Each home is drawn around published residential figures (see samples/fleet/READM
 - location: 60 % ERCOT HB_HOUSTON (weather KIAH), 40 % HB_NORTH (Dallas, KDFW): the two hubs
   of samples/prices with the weather stations of samples/weather;
 - p_max_kw ~ U(2.5, 6.0): the electric draw of a 2–5 ton central AC (≈ 1.0–1.2 kW per ton);
-- the unit's full-power temperature lift ΔT = −γ·Pmax ~ N(28, 4) °F clipped to 18–40 °F, so
+- the unit's full-power temperature lift ΔT = −γ·Pmax ~ N(30, 4) °F clipped to 20–42 °F, so
   γ = −ΔT / Pmax (°F/kW): a bigger unit in a bigger house cools the room about as much;
 - ε ~ U(0.75, 0.93): time constants τ = −1 h / ln ε of 3.5 to 14 h (light to heavy construction);
 - β ~ U(0.80, 1.00) and g ~ U(0, 6) °F: partial outdoor coupling and internal/solar heat gains;
@@ -32,7 +32,7 @@ def draw(n_homes, seed):
     for i in range(n_homes):
         location = "HB_HOUSTON" if rng.random() < 0.6 else "HB_NORTH"
         p_max = rng.uniform(2.5, 6.0)
-        lift = float(np.clip(rng.normal(28.0, 4.0), 18.0, 40.0))
+        lift = float(np.clip(rng.normal(30.0, 4.0), 20.0, 42.0))
         eps = rng.uniform(0.75, 0.93)
         beta = rng.uniform(0.80, 1.00)
         gain = rng.uniform(0.0, 6.0)

@@ -1,0 +1,299 @@
+"""The fleet: FLEET.csv rows, the Dask engine on a real scheduler + workers on 127.0.0.1, a
+worker killed mid-run, the ADMM cap against the joint LP, and the outputs' columns and names."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PRICES = ROOT / "samples" / "prices" / "ercot_hubs_DA_RT_hourly_2020-2024_JunSep.csv"
+WEATHER = ROOT / "samples" / "weather" / "ercot_houston_dallas_temperature_hourly_2020-2024_JunSep_plus_winter_events.csv"
+SAMPLE = ROOT / "samples" / "fleet" / "fleet_200.csv"
+BIN = Path(sys.executable).parent
+
+
+def small_fleet(path, n, start_line=0):
+    """The first ``n`` homes of the sample fleet."""
+    lines = SAMPLE.read_text().splitlines()
+    path.write_text("\n".join(lines[: n + 1]) + "\n")
+    return path
+
+
+def homes_rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+# --------------------------------------------------------------------------- the core stays Dask-free
+
+def test_core_does_not_import_dask():
+    code = ("import sys, alm_sheet.fleet.run, alm_sheet.fleet.simulate, alm_sheet.fleet.coordinate, "
+            "alm_sheet.fleet.outputs, alm_sheet.cli; alm_sheet.cli.build_parser(); "
+            "print([m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)}, cwd=ROOT)
+    assert out.stdout.strip() == "[]"
+
+
+# --------------------------------------------------------------------------- bad rows
+
+def test_bad_rows_are_named_and_reported_and_the_others_run(tmp_path, run_cli):
+    fleet = small_fleet(tmp_path / "fleet.csv", 4)
+    lines = fleet.read_text().splitlines()
+    header = lines[0].split(",")
+    bad = lines[2].split(",")
+    bad[header.index("epsilon")] = "1.3"  # line 3: ε outside (0, 1)
+    lines[2] = ",".join(bad)
+    typo = lines[3].split(",")
+    typo[header.index("p_max_kw")] = "4,5"  # line 4: one field too many
+    lines[3] = ",".join(typo)
+    lines.append(lines[1])  # line 6: the home of line 2 again
+    lines.append("H09999,0.8,-6,1,0,4,70,75,72,NO_SUCH_HUB,,")  # line 7: no prices for it
+    fleet.write_text("\n".join(lines) + "\n")
+    before = fleet.read_bytes()
+    code, out, err = run_cli("fleet", fleet, "--prices", PRICES, "--weather", WEATHER, "--start", "2023-08-15",
+                             "--days", "1", "--workers", "0", "--no-progress", "-o", tmp_path / "f.xlsx")
+    assert code == 2
+    assert fleet.read_bytes() == before
+    assert f"{fleet}, line 3" in err and "epsilon must be between 0 and 1" in err
+    assert f"{fleet}, line 4" in err and "expected 12 fields, found 13" in err
+    assert f"{fleet}, line 6" in err and "also on line 2" in err
+    assert f"{fleet}, line 7" in err and "NO_SUCH_HUB" in err
+    rows = homes_rows(tmp_path / "f_homes.csv")
+    assert [r["line"] for r in rows] == ["2", "3", "4", "5", "6", "7"]  # every row, in file order
+    assert [r["status"] == "ok" for r in rows] == [True, False, False, True, False, False]
+    assert "2 homes" in out
+    assert float(rows[0]["cost_baseline_usd"]) > 0
+
+
+def test_a_file_without_a_required_column_is_exit_2(tmp_path, run_cli):
+    fleet = tmp_path / "fleet.csv"
+    fleet.write_text("home_id,epsilon,location\nA,0.8,HB_HOUSTON\n")
+    code, _, err = run_cli("fleet", fleet, "--prices", PRICES, "--weather", WEATHER, "--start", "2023-08-15",
+                           "--days", "1", "--workers", "0", "-o", tmp_path / "f.xlsx")
+    assert code == 2 and f"{fleet}, line 1" in err and "gamma_f_per_kw" in err
+    assert not (tmp_path / "f.xlsx").exists()
+
+
+# --------------------------------------------------------------------------- outputs
+
+def test_outputs_columns_names_and_the_model_with_beta_and_g(tmp_path, run_cli):
+    import openpyxl
+
+    from alm_sheet.fleet.homes import read_fleet
+    from alm_sheet.fleet.outputs import read_hourly
+    from alm_sheet.fleet.series import load_location
+    from alm_sheet.fleet.simulate import run_home
+    from alm_sheet.thermal import simulate_temperature_f
+
+    fleet = small_fleet(tmp_path / "fleet.csv", 6)
+    code, out, err = run_cli("fleet", fleet, "--prices", PRICES, "--weather", WEATHER, "--start", "2023-08-15",
+                             "--days", "2", "--workers", "0", "--no-progress", "-o", tmp_path / "f.xlsx",
+                             "--hourly", tmp_path / "h.csv")
+    assert code == 0, err
+    hourly = read_hourly(tmp_path / "h.csv")
+    assert list(hourly) == ["hour_start", "price_per_mwh", "load_baseline_kw", "load_program_kw"]
+    assert len(hourly["hour_start"]) == 48 and hourly["hour_start"][0] == "2023-08-15T00:00:00-05:00"
+    rows = homes_rows(tmp_path / "f_homes.csv")
+    assert len(rows) == 6
+    total = [sum(float(r[f"energy_{s}_kwh"]) for r in rows) for s in ("baseline", "program")]
+    assert total == pytest.approx([sum(hourly["load_baseline_kw"]), sum(hourly["load_program_kw"])], rel=1e-12)
+    wb = openpyxl.load_workbook(tmp_path / "f.xlsx")
+    for name in ("fleet_homes", "fleet_cost_baseline", "fleet_cost_program", "fleet_peak_baseline_kw",
+                 "fleet_peak_program_kw", "fleet_discomfort_f_h", "fleet_peak_program_hour", "fleet_load_program_kw"):
+        assert name in wb.defined_names, name
+    sheet, cell = list(wb.defined_names["fleet_homes"].destinations)[0]
+    assert wb[sheet][cell].value == 6
+    sheet, cell = list(wb.defined_names["fleet_cost_program"].destinations)[0]
+    assert wb[sheet][cell].value == pytest.approx(sum(float(r["cost_program_usd"]) for r in rows))
+    assert len(wb["Hourly"]._charts) == 1 and len(wb["Savings"]._charts) == 1 and len(wb["Summary"]._charts) == 1
+
+    # β and g: the home's temperatures follow T(k+1) = ε·T + (1−ε)·(β·Tout + γ·P + g), applied once.
+    home = read_fleet(fleet).homes[0]
+    assert home.outdoor_coupling != 1.0 and home.heat_gain_f != 0.0
+    series = load_location([PRICES], WEATHER, home.location, None, "2023-08-15", 2)
+    row, p_base, p_prog, _ = run_home(home, series)
+    s = home.settings
+    temp = simulate_temperature_f(s.t_initial_f, series.t_out_f, p_base, s.epsilon, s.gamma_f_per_kw,
+                                  outdoor_coupling=home.outdoor_coupling, heat_gain_f=home.heat_gain_f)
+    # The thermostat holds the set point wherever the unit can: only with β and g applied right.
+    held = (p_base > 1e-9) & (p_base < s.p_max_kw - 1e-9)
+    assert held.sum() > 10 and np.allclose(temp[held], s.t_set_f)
+
+
+# --------------------------------------------------------------------------- the cap
+
+def _twenty_home_days():
+    from alm_sheet.fleet.coordinate import HomeDay
+    from alm_sheet.fleet.homes import read_fleet
+    from alm_sheet.fleet.series import load_location
+    from alm_sheet.fleet.simulate import comfort, driving_temperature
+
+    homes = read_fleet(SAMPLE).homes[:20]
+    series = {loc: load_location([PRICES], WEATHER, loc, None, "2023-08-15", 1) for loc in ("HB_HOUSTON", "HB_NORTH")}
+    days = []
+    for h in homes:
+        s = series[h.location]
+        cmin, cmax = comfort(h, 24)
+        days.append(HomeDay(h.settings, s.price_da, driving_temperature(h, s), cmin, cmax, h.settings.t_initial_f,
+                            None))
+    return days
+
+
+def test_coordination_equals_the_joint_lp_on_20_homes():
+    from alm_sheet.fleet.coordinate import DEFAULT_TOL, coordinate_day, joint_day_lp, objective_of, steps_chunk
+
+    days = _twenty_home_days()
+    plain = steps_chunk(days, 0.0, None)
+    cap = 0.8 * plain.sum(axis=0).max()  # binds in the afternoon
+    out = coordinate_day(lambda rho, t: steps_chunk(days, rho, t), 20, 24, cap,
+                         float(np.mean([d.price_per_mwh.mean() for d in days])))
+    joint_power, joint_objective, joint_price = joint_day_lp(days, cap)
+    assert out.converged and 0 < out.iterations < 500
+    agg = out.power_kw.sum(axis=0)
+    assert agg.max() <= cap * (1 + DEFAULT_TOL)
+    assert plain.sum(axis=0).max() > cap * 1.2  # it had something to do
+    # Same optimum as the one big LP, within the tolerance.
+    assert objective_of(days, joint_power) == pytest.approx(joint_objective, rel=1e-9)
+    assert objective_of(days, out.power_kw) == pytest.approx(joint_objective, rel=DEFAULT_TOL)
+    assert np.abs(agg - joint_power.sum(axis=0)).max() <= 0.1 * cap  # the same hours carry the load
+    # The shadow price is paid only in hours where the joint LP's cap binds too (LP duals of
+    # degenerate hours are not unique, so their values are not compared).
+    priced = out.cap_price_per_mwh > 0
+    assert priced.any() and (joint_power.sum(axis=0)[priced] >= cap * (1 - 1e-6)).all()
+    assert (joint_price[priced] > 0).all()
+
+
+def test_cap_through_the_cli_keeps_the_aggregate_under_it(tmp_path, run_cli):
+    from alm_sheet.fleet.outputs import read_hourly
+
+    fleet = small_fleet(tmp_path / "fleet.csv", 12)
+    args = ("fleet", fleet, "--prices", PRICES, "--weather", WEATHER, "--start", "2023-08-15", "--days", "1",
+            "--workers", "0", "--no-progress")
+    code, out, err = run_cli(*args, "-o", tmp_path / "free.xlsx")
+    free = read_hourly(tmp_path / "free_hourly.parquet")
+    cap = round(0.85 * max(free["load_program_kw"]), 1)
+    code, out, err = run_cli(*args, "-o", tmp_path / "cap.xlsx", "--fleet-peak-kw", cap)
+    assert code == 0, err
+    capped = read_hourly(tmp_path / "cap_hourly.parquet")
+    assert list(capped) == ["hour_start", "price_per_mwh", "load_baseline_kw", "load_program_kw", "cap_price_per_mwh"]
+    assert max(capped["load_program_kw"]) <= cap * 1.001
+    assert capped["load_baseline_kw"] == free["load_baseline_kw"]
+    assert max(capped["cap_price_per_mwh"]) > 0
+    assert "ADMM iterations" in out and "coordination costs" in out
+    rows = homes_rows(tmp_path / "cap_homes.csv")
+    assert sum(float(r["cost_program_usd"]) for r in rows) >= sum(float(r["cost_uncoordinated_usd"]) for r in rows)
+
+
+# --------------------------------------------------------------------------- a real cluster
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A `dask scheduler` and two `dask worker` processes on 127.0.0.1 (random ports)."""
+    folder = tmp_path_factory.mktemp("cluster")
+    sched_file = folder / "scheduler.json"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    procs = []
+
+    def start(args, log):
+        p = subprocess.Popen([str(BIN / "dask"), *args], stdout=open(folder / log, "w"), stderr=subprocess.STDOUT,
+                             env=env, cwd=folder, start_new_session=True)
+        procs.append(p)
+        return p
+
+    start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(sched_file)],
+          "scheduler.log")
+    deadline = time.time() + 60
+    while not sched_file.exists() and time.time() < deadline:
+        time.sleep(0.2)
+    address = json.loads(sched_file.read_text())["address"]
+    workers = [start(["worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard", "--name", f"w{i}"],
+                     f"worker{i}.log") for i in range(2)]
+    from distributed import Client
+
+    with Client(address, timeout=30) as client:
+        client.wait_for_workers(2, timeout=60)
+    info = {"address": address, "workers": workers, "folder": folder}
+    yield info
+    for p in procs:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+
+
+def _run(fleet, engine, spool, **kw):
+    from alm_sheet.fleet.run import FleetOptions, run_fleet
+
+    options = FleetOptions(chunk_size=kw.pop("chunk_size", 3), fleet_peak_kw=kw.pop("cap", None))
+    return run_fleet(fleet, [PRICES], WEATHER, "2023-08-15", kw.pop("days", 1), options, engine, spool,
+                     progress=False, **kw)
+
+
+def _numbers(result):
+    return ([tuple(sorted(r.items())) for r in result.rows()], result.load_baseline_kw.tolist(),
+            result.load_program_kw.tolist(), result.price_per_mwh.tolist())
+
+
+def test_cluster_gives_the_local_numbers_and_survives_a_killed_worker(tmp_path, cluster, run_cli):
+    from alm_sheet.fleet.engine import DaskEngine, SerialEngine
+
+    fleet = small_fleet(tmp_path / "fleet.csv", 30)
+    local = _run(fleet, SerialEngine(), tmp_path / "s0")
+    with DaskEngine(workers=2) as engine:  # the default engine: a LocalCluster of worker processes
+        local_cluster = _run(fleet, engine, tmp_path / "s1")
+    assert _numbers(local_cluster) == _numbers(local)
+    with DaskEngine(scheduler=cluster["address"]) as engine:
+        remote = _run(fleet, engine, tmp_path / "s2")
+    assert _numbers(remote) == _numbers(local)  # bit for bit
+
+    # Kill one worker (SIGKILL, its whole process group) after the first chunks are back.
+    victim = cluster["workers"][1]
+    seen = []
+
+    def kill_after_two(index):
+        seen.append(index)
+        if len(seen) == 2:
+            os.killpg(victim.pid, signal.SIGKILL)
+
+    with DaskEngine(scheduler=cluster["address"]) as engine:
+        survived = _run(fleet, engine, tmp_path / "s3", on_chunk=kill_after_two)
+    victim.wait(timeout=10)
+    assert victim.poll() is not None
+    assert sorted(seen) == list(range(10)) and len(seen) == 10  # each chunk once
+    rows = list(survived.rows())
+    assert len(rows) == 30 and len({r["home_id"] for r in rows}) == 30
+    assert all(r["status"] == "ok" for r in rows)
+    assert _numbers(survived) == _numbers(local)
+
+
+def test_optimize_batch_on_the_cluster(tmp_path, cluster, run_cli):
+    import shutil
+
+    names = ["ercot_houston_2023-06-06_mild.xlsx", "ercot_houston_2023-08-15_hot.xlsx"]
+    for n in names:
+        shutil.copy(ROOT / "samples" / n, tmp_path / n)
+    code, out_local, err = run_cli("optimize", *[tmp_path / n for n in names], "--out-dir", tmp_path / "local",
+                                   "--jobs", "1", "--summary-csv", tmp_path / "local.csv")
+    assert code == 0, err
+    code, out, err = run_cli("optimize", *[tmp_path / n for n in names], "--out-dir", tmp_path / "remote",
+                             "--scheduler", cluster["address"], "--summary-csv", tmp_path / "remote.csv")
+    assert code == 0, err
+    assert out == out_local  # the same table
+    for n in names:
+        assert (tmp_path / "remote" / n).exists()
+    local_rows, remote_rows = homes_rows(tmp_path / "local.csv"), homes_rows(tmp_path / "remote.csv")
+    assert [(r["cost_elastic"], r["status"]) for r in remote_rows] == [(r["cost_elastic"], r["status"])
+                                                                      for r in local_rows]
