@@ -76,6 +76,8 @@ class DaskEngine:
             self.client = Client(self.cluster)
             self.name = f"local cluster of {n} worker process{'es' if n > 1 else ''}"
         self.token = uuid.uuid4().hex[:12]  # task keys of this run never collide with another's
+        # Import the solver stack on every worker now, not inside the first tasks' time.
+        self.client.run(_preload)
 
     @property
     def n_workers(self):
@@ -140,10 +142,25 @@ class DaskEngine:
         self.close()
 
 
+def _preload():
+    import alm_sheet.fleet.coordinate  # noqa: F401
+    import alm_sheet.fleet.simulate  # noqa: F401
+    from alm_sheet.solvers import new_highs
+
+    new_highs()
+
+
 def make_engine(scheduler=None, workers=None):
     """``workers == 0``: in-process; else a DaskEngine (local cluster or ``scheduler``)."""
     if not scheduler and workers == 0:
         return SerialEngine()
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        from ..errors import InputError
+
+        raise InputError("needs Dask: python3 -m pip install 'alm-sheet[fleet]' (or --workers 0 to run in this "
+                         "process)", where="--scheduler" if scheduler else "--workers") from None
     return DaskEngine(scheduler, workers)
 
 

@@ -135,7 +135,10 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
     """Run the fleet (see module doc). ``on_chunk(index)`` is called as each chunk is stored."""
     from tqdm import tqdm
 
+    import time
+
     options.validate()
+    t_start = time.perf_counter()
     fleet = read_fleet(fleet_path)
     series, errors = load_fleet_series(fleet.homes, price_paths, weather_path, start, days, timezone)
     bad = list(fleet.bad)
@@ -166,6 +169,7 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
 
     from .engine import TaskFailure
 
+    t_homes = time.perf_counter()
     with tqdm(total=len(good), unit="home", desc="fleet", disable=None if progress else True) as bar:
         for index, result in engine.stream(run_chunk, tasks()):
             if isinstance(result, TaskFailure):
@@ -180,6 +184,7 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
             if on_chunk is not None:
                 on_chunk(index)
 
+    t_done = time.perf_counter()
     # The aggregate, in chunk order.
     load_b, load_p, price_sum, n_ok = np.zeros(n), np.zeros(n), np.zeros(n), 0
     totals = {k: 0.0 for k in ("cost_baseline_usd", "cost_program_usd", "energy_baseline_kwh", "energy_program_kwh",
@@ -201,12 +206,15 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
                 totals[key] += row[key]
     price = price_sum / max(n_ok, 1)
     totals.update(homes=n_ok, homes_failed=len(bad) + failed_at_run, homes_in_file=len(fleet.homes) + len(fleet.bad),
-                  home_days=n_ok * int(days), hours=n, strategy=options.strategy)
+                  home_days=n_ok * int(days), hours=n, strategy=options.strategy,
+                  seconds_data=t_homes - t_start, seconds_homes=t_done - t_homes)
     result = FleetResult(str(fleet_path), options, grid.hour_start, price, load_b, load_p, None, None, len(chunks),
                          spool, bad, totals, engine=getattr(engine, "name", ""))
     if options.fleet_peak_kw is not None:
         ok = set(ok_ids)
+        t0 = time.perf_counter()
         _coordinate(result, [h for h in good if h.home_id in ok], series, grid, engine, progress)
+        totals["seconds_coordination"] = time.perf_counter() - t0
     return result
 
 
