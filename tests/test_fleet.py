@@ -297,3 +297,47 @@ def test_optimize_batch_on_the_cluster(tmp_path, cluster, run_cli):
     local_rows, remote_rows = homes_rows(tmp_path / "local.csv"), homes_rows(tmp_path / "remote.csv")
     assert [(r["cost_elastic"], r["status"]) for r in remote_rows] == [(r["cost_elastic"], r["status"])
                                                                       for r in local_rows]
+
+
+# --------------------------------------------------------------------------- strategies and workbook homes
+
+def test_mpc_strategy_settles_at_real_time_prices(tmp_path, run_cli):
+    from alm_sheet.fleet.outputs import read_hourly
+    from alm_sheet.fleet.series import load_location
+
+    fleet = small_fleet(tmp_path / "fleet.csv", 3)
+    common = ("fleet", fleet, "--prices", PRICES, "--weather", WEATHER, "--start", "2023-08-15", "--days", "1",
+              "--workers", "0", "--no-progress")
+    code, _, err = run_cli(*common, "--strategy", "mpc", "-o", tmp_path / "m.xlsx", "--hourly", tmp_path / "m.csv")
+    assert code == 0, err
+    code, _, err = run_cli(*common, "-o", tmp_path / "d.xlsx", "--hourly", tmp_path / "d.csv")
+    assert code == 0, err
+    mpc, da = read_hourly(tmp_path / "m.csv"), read_hourly(tmp_path / "d.csv")
+    assert mpc["load_baseline_kw"] == da["load_baseline_kw"]  # the same thermostat
+    assert mpc["load_program_kw"] != da["load_program_kw"]
+    locs = [r["location"] for r in homes_rows(tmp_path / "m_homes.csv")]
+    rt = np.mean([load_location([PRICES], WEATHER, loc, None, "2023-08-15", 1).price_rt for loc in locs], axis=0)
+    assert np.allclose(mpc["price_per_mwh"], rt)
+
+
+def test_a_home_described_by_a_workbook(tmp_path):
+    import shutil
+
+    from alm_sheet.fleet.homes import read_fleet
+    from alm_sheet.workbook import read_workbook
+
+    shutil.copy(ROOT / "samples" / "ercot_houston_2023-08-15_hot.xlsx", tmp_path / "home.xlsx")
+    (tmp_path / "fleet.csv").write_text(
+        "home_id,location,p_max_kw,settings_workbook\n"
+        "W1,HB_HOUSTON,,home.xlsx\n"
+        "W2,HB_HOUSTON,7.5,home.xlsx\n"
+        "W3,HB_HOUSTON,,missing.xlsx\n")
+    fleet = read_fleet(tmp_path / "fleet.csv")
+    book = read_workbook(tmp_path / "home.xlsx")[0]
+    w1, w2 = fleet.homes
+    assert (w1.settings.epsilon, w1.settings.gamma_f_per_kw, w1.settings.p_max_kw) == (
+        book.epsilon, book.gamma_f_per_kw, book.p_max_kw)
+    assert w2.settings.p_max_kw == 7.5 and w2.settings.epsilon == book.epsilon  # a filled cell overrides
+    assert w1.settings.t_initial_f == book.t_initial_f
+    [bad] = fleet.bad
+    assert bad.line == 4 and "missing.xlsx" in str(bad) and f"{tmp_path / 'fleet.csv'}, line 4" in str(bad)

@@ -7,7 +7,7 @@ Columns (header on line 1; order free; units in the names)::
 
 - ``outdoor_coupling`` (β, 0..1) and ``heat_gain_f`` (g, °F) are those of the generalized model
   ``T(k+1) = ε·T(k) + (1−ε)·(β·Tout(k) + γ·P(k) + g)``; empty or absent: 1 and 0 (the paper).
-- ``t_initial_f``: empty or absent: ``t_set_f``.
+- ``t_initial_f``: empty or absent: ``t_set_f`` (a workbook home: the workbook's ``t_initial_f``).
 - ``station``: empty: the usual station of the location (``alm_sheet.backtest.DEFAULT_STATION``).
 - ``settings_workbook``: a workbook whose Inputs describe the home (ε, γ, limits, comfort, ramp,
   part load, penalty, comfort mode); every *filled* cell of the row overrides the workbook's value,
@@ -167,8 +167,8 @@ def _home(path: Path, lineno: int, cells: dict, books: dict) -> Home:
         base = Settings()
         beta = values.pop("outdoor_coupling", DEFAULTS["outdoor_coupling"])
         gain = values.pop("heat_gain_f", DEFAULTS["heat_gain_f"])
-    if "t_initial_f" not in values:
-        values["t_initial_f"] = values.get("t_set_f", base.t_set_f if book else None)
+    if "t_initial_f" not in values and not book:
+        values["t_initial_f"] = values["t_set_f"]  # a workbook home starts where its workbook says
     location = cells.get("location", "")
     if not location:
         raise ValueError("location is empty")
