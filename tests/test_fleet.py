@@ -20,7 +20,24 @@ SAMPLE = ROOT / "samples" / "fleet" / "fleet_200.csv"
 BIN = Path(sys.executable).parent
 
 
-def small_fleet(path, n, start_line=0):
+@pytest.fixture(scope="module", autouse=True)
+def cut_data(tmp_path_factory):
+    """The real sample files cut to 2023-08-13..17 (reading the whole 5-summer files costs ~1 s
+    per location and run; the rows kept are unchanged)."""
+    global PRICES, WEATHER
+    folder = tmp_path_factory.mktemp("data")
+    full = (PRICES, WEATHER)
+    for name, source in (("PRICES", PRICES), ("WEATHER", WEATHER)):
+        lines = source.read_text().splitlines()
+        keep = [lines[0]] + [ln for ln in lines[1:] if ln[:10] in {f"2023-08-{d}" for d in range(13, 18)}]
+        target = folder / source.name
+        target.write_text("\n".join(keep) + "\n")
+        globals()[name] = target
+    yield
+    PRICES, WEATHER = full
+
+
+def small_fleet(path, n):
     """The first ``n`` homes of the sample fleet."""
     lines = SAMPLE.read_text().splitlines()
     path.write_text("\n".join(lines[: n + 1]) + "\n")
@@ -259,24 +276,29 @@ def test_cluster_gives_the_local_numbers_and_survives_a_killed_worker(tmp_path, 
         remote = _run(fleet, engine, tmp_path / "s2")
     assert _numbers(remote) == _numbers(local)  # bit for bit
 
-    # Kill one worker (SIGKILL, its whole process group) after the first chunks are back.
+    # Kill one worker (SIGKILL, its whole process group) when the first chunk is back, while it
+    # holds tasks: 30 one-home chunks of 3 days, 4 per worker in flight.
+    serial = _run(fleet, SerialEngine(), tmp_path / "s3", days=3, chunk_size=1)
     victim = cluster["workers"][1]
-    seen = []
-
-    def kill_after_two(index):
-        seen.append(index)
-        if len(seen) == 2:
-            os.killpg(victim.pid, signal.SIGKILL)
-
+    seen, held = [], []
     with DaskEngine(scheduler=cluster["address"]) as engine:
-        survived = _run(fleet, engine, tmp_path / "s3", on_chunk=kill_after_two)
+        names = {a: w["name"] for a, w in engine.client.scheduler_info()["workers"].items()}
+
+        def kill_at_first(index):
+            seen.append(index)
+            if len(seen) == 1:
+                processing = engine.client.processing()
+                held.extend(k for a, keys in processing.items() if names.get(a) == "w1" for k in keys)
+                os.killpg(victim.pid, signal.SIGKILL)
+
+        survived = _run(fleet, engine, tmp_path / "s4", days=3, chunk_size=1, on_chunk=kill_at_first)
     victim.wait(timeout=10)
-    assert victim.poll() is not None
-    assert sorted(seen) == list(range(10)) and len(seen) == 10  # each chunk once
+    assert held, "the killed worker held no task"
+    assert sorted(seen) == list(range(30))  # each chunk once
     rows = list(survived.rows())
     assert len(rows) == 30 and len({r["home_id"] for r in rows}) == 30
     assert all(r["status"] == "ok" for r in rows)
-    assert _numbers(survived) == _numbers(local)
+    assert _numbers(survived) == _numbers(serial)
 
 
 def test_optimize_batch_on_the_cluster(tmp_path, cluster, run_cli):
@@ -341,3 +363,18 @@ def test_a_home_described_by_a_workbook(tmp_path):
     assert w1.settings.t_initial_f == book.t_initial_f
     [bad] = fleet.bad
     assert bad.line == 4 and "missing.xlsx" in str(bad) and f"{tmp_path / 'fleet.csv'}, line 4" in str(bad)
+
+
+def test_coordination_on_the_cluster_gives_the_local_numbers(tmp_path, cluster):
+    from alm_sheet.fleet.engine import DaskEngine, SerialEngine
+
+    fleet = small_fleet(tmp_path / "fleet.csv", 12)
+    free = _run(fleet, SerialEngine(), tmp_path / "free")
+    cap = 0.85 * free.load_program_kw.max()
+    local = _run(fleet, SerialEngine(), tmp_path / "s0", cap=cap)
+    with DaskEngine(scheduler=cluster["address"]) as engine:
+        remote = _run(fleet, engine, tmp_path / "s1", cap=cap)
+    assert local.totals["coordination_iterations"] > 0
+    assert _numbers(remote) == _numbers(local)
+    assert remote.cap_price_per_mwh.tolist() == local.cap_price_per_mwh.tolist()
+    assert remote.coordination == local.coordination

@@ -89,6 +89,7 @@ class DaskEngine:
         from distributed import as_completed
 
         window = window or 4 * self.n_workers
+        run = uuid.uuid4().hex[:8]  # every call its own keys: a finished run's results are never reused
         tasks = iter(tasks)
         pending = as_completed()
         index_of = {}
@@ -96,7 +97,7 @@ class DaskEngine:
 
         def submit_next():
             for index, args in tasks:
-                future = self.client.submit(func, *args, key=f"{func.__name__}-{self.token}-{index}", pure=False)
+                future = self.client.submit(func, *args, key=f"{func.__name__}-{self.token}-{run}-{index}", pure=False)
                 index_of[future.key] = index
                 pending.add(future)
                 return True
