@@ -76,8 +76,14 @@ class DaskEngine:
             self.client = Client(self.cluster)
             self.name = f"local cluster of {n} worker process{'es' if n > 1 else ''}"
         self.token = uuid.uuid4().hex[:12]  # task keys of this run never collide with another's
-        # Import the solver stack on every worker now, not inside the first tasks' time.
-        self.client.run(_preload)
+        # Import the solver stack on every worker now, not inside the first tasks' time; a worker
+        # without alm-sheet (or another version's) says so here, before any task.
+        try:
+            self.client.run(_preload)
+        except Exception as exc:  # noqa: BLE001 - whatever the worker raised, the user needs its text
+            self.close()
+            raise InputError(f"a worker cannot run alm-sheet ({type(exc).__name__}: {exc}); install the same "
+                             f"alm-sheet with its [fleet] extra on every worker", where=scheduler or "--workers") from None
 
     @property
     def n_workers(self):
