@@ -72,7 +72,7 @@ class DaskEngine:
         else:
             n = workers or os.cpu_count() or 1
             self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                        silence_logs=logging.ERROR)
+                                        silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster)
             self.name = f"local cluster of {n} worker process{'es' if n > 1 else ''}"
         self.token = uuid.uuid4().hex[:12]  # task keys of this run never collide with another's
