@@ -158,13 +158,6 @@ def summary_values(result):
     return values
 
 
-def _text(ws, row, col, value):
-    cell = ws.cell(row=row, column=col, value=value)
-    if isinstance(value, str):
-        cell.data_type = "s"  # text from the data is never a formula
-    return cell
-
-
 def savings_histogram(values, width_pct=5.0):
     """(bin starts %, counts) of per-home savings, bins of ``width_pct`` covering every value."""
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
@@ -178,64 +171,78 @@ def savings_histogram(values, width_pct=5.0):
 
 
 def write_workbook(result, target, info=None):
-    """The summary workbook (see module doc), saved atomically."""
+    """The summary workbook (see module doc), saved atomically.
+
+    openpyxl's write-only mode: rows are streamed to the file as they are appended, so a fleet of
+    10,000 homes needs no more memory than one of 100 (the Homes sheet is read from the spool)."""
     import openpyxl
+    from openpyxl.cell import WriteOnlyCell
     from openpyxl.chart import BarChart, Reference
     from openpyxl.styles import Font
+    from openpyxl.utils import get_column_letter
     from openpyxl.workbook.defined_name import DefinedName
 
+    from ..atomic import atomic_path
     from ..charts import add_secondary_axis, line_chart
-    from ..workbook import REPRODUCIBLE_TIME, save_workbook
+    from ..workbook import REPRODUCIBLE_TIME
 
     bold = Font(bold=True)
-    wb = openpyxl.Workbook()
+    wb = openpyxl.Workbook(write_only=True)
     wb.properties.creator = "alm-sheet"
     wb.properties.created = wb.properties.modified = dt.datetime(*REPRODUCIBLE_TIME)
 
     def name(n, ref):
         wb.defined_names[n] = DefinedName(n, attr_text=ref)
 
+    def cell(ws, value, font=None, number_format=None):
+        c = WriteOnlyCell(ws, value=value)
+        if isinstance(value, str):
+            c.data_type = "s"  # text from the data is never a formula
+        if font is not None:
+            c.font = font
+        if number_format:
+            c.number_format = number_format
+        return c
+
     # Summary
-    ws = wb.active
-    ws.title = "Summary"
-    ws["A1"] = "alm-sheet fleet summary"
-    ws["A1"].font = Font(bold=True, size=14)
-    strategy = result.totals["strategy"]
-    ws["A2"] = (f"Strategy {strategy}: costs at {'DA' if strategy == 'day-ahead' else 'RT'} prices; savings against "
-                f"the thermostat baseline holding each home's set point.")
-    r = 4
-    for key, label, value, unit in summary_values(result):
-        ws.cell(row=r, column=1, value=label)
-        c = ws.cell(row=r, column=2, value=value)
-        if isinstance(value, dt.datetime):
-            c.number_format = "yyyy-mm-dd hh:mm"
-        elif isinstance(value, float):
-            c.number_format = "#,##0.00"
-        ws.cell(row=r, column=3, value=unit)
-        name(key, f"Summary!$B${r}")
-        r += 1
-    r += 1
-    ws.cell(row=r, column=1, value="Data").font = bold
-    for key, value in (info or {}).items():
-        r += 1
-        ws.cell(row=r, column=1, value=key)
-        _text(ws, r, 2, str(value))
+    ws = wb.create_sheet("Summary")
     ws.column_dimensions["A"].width = 48
     ws.column_dimensions["B"].width = 20
-    # The rebound: peaks side by side.
-    peaks = [("baseline", "fleet_peak_baseline_kw"), ("program", "fleet_peak_program_kw")]
+    strategy = result.totals["strategy"]
+    ws.append([cell(ws, "alm-sheet fleet summary", Font(bold=True, size=14))])
+    ws.append([cell(ws, f"Strategy {strategy}: costs at {'DA' if strategy == 'day-ahead' else 'RT'} prices; savings "
+                        f"against the thermostat baseline holding each home's set point.")])
+    ws.append([])
+    r = 3
+    values = summary_values(result)
+    for key, label, value, unit in values:
+        r += 1
+        fmt = "yyyy-mm-dd hh:mm" if isinstance(value, dt.datetime) else "#,##0.00" if isinstance(value, float) else None
+        ws.append([cell(ws, label), cell(ws, value, number_format=fmt), cell(ws, unit)])
+        name(key, f"Summary!$B${r}")
+    ws.append([])
+    ws.append([cell(ws, "Data", bold)])
+    r += 2
+    for key, value in (info or {}).items():
+        ws.append([cell(ws, str(key)), cell(ws, str(value))])
+        r += 1
+    # The rebound: the peaks side by side.
+    by_name = {k: v for k, _, v, _ in values}
+    hs_local = [h.replace(tzinfo=None) for h in result.hour_start]
+    peaks = [(f"baseline, {_peak(result.load_baseline_kw, hs_local)[1]:%m-%d %H:%M}", "fleet_peak_baseline_kw"),
+             (f"program, {_peak(result.load_program_kw, hs_local)[1]:%m-%d %H:%M}", "fleet_peak_program_kw")]
     if result.cap_price_per_mwh is not None:
-        peaks.insert(1, ("uncoordinated", "fleet_peak_uncoordinated_kw"))
-    values = {k: v for k, _, v, _ in summary_values(result)}
+        peaks.insert(1, (f"uncoordinated, {_peak(result.load_uncoordinated_kw, hs_local)[1]:%m-%d %H:%M}",
+                         "fleet_peak_uncoordinated_kw"))
+    ws.append([])
+    ws.append([cell(ws, "peak", bold), cell(ws, "kW", bold)])
     pr = r + 2
-    ws.cell(row=pr, column=1, value="peak").font = bold
-    ws.cell(row=pr, column=2, value="kW").font = bold
-    for i, (label, key) in enumerate(peaks):
-        ws.cell(row=pr + 1 + i, column=1, value=label)
-        ws.cell(row=pr + 1 + i, column=2, value=values[key])
+    for label, key in peaks:
+        ws.append([cell(ws, label), cell(ws, by_name[key])])
     chart = BarChart()
-    chart.title = "Aggregate peak: baseline vs program (the rebound)"
+    chart.title = "Aggregate peak and its hour: baseline vs program (the rebound)"
     chart.y_axis.title = "kW"
+    chart.y_axis.scaling.min = 0
     chart.add_data(Reference(ws, min_col=2, min_row=pr, max_row=pr + len(peaks)), titles_from_data=True)
     chart.set_categories(Reference(ws, min_col=1, min_row=pr + 1, max_row=pr + len(peaks)))
     chart.x_axis.delete = chart.y_axis.delete = False
@@ -249,18 +256,13 @@ def write_workbook(result, target, info=None):
     if result.load_uncoordinated_kw is not None:
         header.insert(4, "load_uncoordinated_kw")
         cols["load_uncoordinated_kw"] = result.load_uncoordinated_kw
-    hs.append(header)
-    for cell in hs[1]:
-        cell.font = bold
-    n = len(result.hour_start)
-    for k in range(n):
-        hs.append([result.hour_start[k].replace(tzinfo=None)] + [float(cols[c][k]) for c in header[1:]])
-    for (cell,) in hs.iter_rows(min_row=2, max_row=n + 1, max_col=1):
-        cell.number_format = "yyyy-mm-dd hh:mm"
     hs.column_dimensions["A"].width = 18
     hs.freeze_panes = "B2"
-    from openpyxl.utils import get_column_letter
-
+    hs.append([cell(hs, c, bold) for c in header])
+    n = len(result.hour_start)
+    for k in range(n):
+        hs.append([cell(hs, result.hour_start[k].replace(tzinfo=None), number_format="yyyy-mm-dd hh:mm")]
+                  + [float(cols[c][k]) for c in header[1:]])
     for i, c in enumerate(header):
         letter = get_column_letter(i + 1)
         name(f"fleet_{c}", f"Hourly!${letter}$2:${letter}${n + 1}")
@@ -271,25 +273,18 @@ def write_workbook(result, target, info=None):
     add_secondary_axis(chart, hs, [2], 1, n + 1, "$/MWh")
     hs.add_chart(chart, f"{get_column_letter(len(header) + 2)}2")
 
-    # Homes (the scorecard) and the savings distribution
+    # Homes (the scorecard, streamed from the spool) and the savings distribution
     home_ws = wb.create_sheet("Homes")
+    home_ws.freeze_panes = "B2"
     sc = score_columns(result)
-    home_ws.append(list(sc))
-    for cell in home_ws[1]:
-        cell.font = bold
+    home_ws.append([cell(home_ws, c, bold) for c in sc])
     savings = []
-    r = 1
     for row in result.rows():
-        r += 1
-        for j, c in enumerate(sc):
-            _text(home_ws, r, j + 1, row.get(c))
+        home_ws.append([cell(home_ws, row.get(c)) if isinstance(row.get(c), str) else row.get(c) for c in sc])
         if row["status"] == "ok":
             savings.append(row["savings_pct"])
-    home_ws.freeze_panes = "B2"
     sv = wb.create_sheet("Savings")
-    sv.append(["savings_from_pct", "savings_to_pct", "homes"])
-    for cell in sv[1]:
-        cell.font = bold
+    sv.append([cell(sv, c, bold) for c in ("savings_from_pct", "savings_to_pct", "homes")])
     starts, counts = savings_histogram(savings)
     for s0, cnt in zip(starts, counts):
         sv.append([float(s0), float(s0 + 5.0), int(cnt)])
@@ -310,12 +305,12 @@ def write_workbook(result, target, info=None):
     if result.coordination:
         cs = wb.create_sheet("Coordination")
         keys = ["day", "iterations", "converged", "primal_residual_kw", "dual_residual_kw", "peak_kw"]
-        cs.append(keys)
-        for cell in cs[1]:
-            cell.font = bold
+        cs.append([cell(cs, k, bold) for k in keys])
         for c in result.coordination:
-            cs.append([str(c[k]) if k in ("day", "converged") else c[k] for k in keys])
+            cs.append([cell(cs, str(c[k])) if k in ("day", "converged") else c[k] for k in keys])
         cs.append([])
-        cs.append([f"Sharing ADMM on Σ P(k) ≤ {result.totals['fleet_peak_cap_kw']:g} kW; stops when both residuals "
-                   f"≤ {result.totals['coordination_tol']:g} × cap; cap_price_per_mwh (Hourly) is its shadow price."])
-    save_workbook(wb, target)
+        cs.append([cell(cs, f"Sharing ADMM on Σ P(k) ≤ {result.totals['fleet_peak_cap_kw']:g} kW; stops when both "
+                            f"residuals ≤ {result.totals['coordination_tol']:g} × cap; cap_price_per_mwh (Hourly) is "
+                            f"its shadow price.")])
+    with atomic_path(target) as tmp:
+        wb.save(tmp)
