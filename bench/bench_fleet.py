@@ -10,7 +10,8 @@ strategy, chunks of 20 homes, a LocalCluster of N worker processes (started befo
 Throughput: home-days per second of the homes' tasks (reading the price and weather files in
 the client is timed apart), min and median of --repeat runs; scaling = 2-worker / 1-worker
 rate (target ≥ 1.8 on 2 free cores). Memory: the client's peak RSS (ru_maxrss; the workers are
-other processes and hold one chunk each) for 1,000 vs 10,000 home-days (target within 20 %).
+other processes and hold one chunk each) for 1,000 vs 10,000 home-days, through the run and the
+three outputs (scorecard CSV, hourly Parquet, workbook) (target within 20 %).
 """
 
 import argparse
@@ -42,8 +43,16 @@ def child(args):
                            progress=False)
         elapsed = time.perf_counter() - t0
         rows = sum(1 for _ in result.rows())
+        # The outputs too: the client's memory must stay flat through them as well.
+        from alm_sheet.fleet.outputs import write_hourly, write_scorecard_csv, write_workbook
+
+        t1 = time.perf_counter()
+        write_scorecard_csv(result, Path(spool) / "out_homes.csv")
+        write_hourly(result, Path(spool) / "out_hourly.parquet")
+        write_workbook(result, Path(spool) / "out.xlsx")
+        seconds_outputs = time.perf_counter() - t1
     out = {"seconds": result.totals["seconds_homes"], "seconds_total": elapsed,
-           "seconds_data": result.totals["seconds_data"], "home_days": result.totals["home_days"], "rows": rows,
+           "seconds_data": result.totals["seconds_data"], "seconds_outputs": seconds_outputs, "home_days": result.totals["home_days"], "rows": rows,
            "peak_program": float(result.load_program_kw.max()),
            "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
     if args.cap:
@@ -85,7 +94,7 @@ def main():
     if args.child:
         return child(args)
     scale = 10 if args.quick else 1
-    repeat = args.repeat or 3
+    repeat = args.repeat or (2 if args.quick else 3)
     print(f"bench_fleet ({'quick' if args.quick else 'full'}): {os.cpu_count()} CPUs, load average "
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} at start")
     with tempfile.TemporaryDirectory() as folder:
@@ -106,7 +115,8 @@ def main():
         m_big = run_child(big, 1, 2)
         print(f"  loading prices and weather (2 locations, client): {m_big['seconds_data']:.1f} s, not counted above")
         print(f"  {m_big['home_days']} home-days on 2 workers: {m_big['seconds']:.1f} s "
-              f"({m_big['home_days'] / m_big['seconds']:.1f} home-days/s), {m_big['rows']} scorecard rows")
+              f"({m_big['home_days'] / m_big['seconds']:.1f} home-days/s), {m_big['rows']} scorecard rows; "
+              f"writing the outputs {m_big['seconds_outputs']:.1f} s")
         print(f"  client peak RSS: {m_small['home_days']} home-days {m_small['rss_mb']:.1f} MB, "
               f"{m_big['home_days']} home-days {m_big['rss_mb']:.1f} MB: ratio {m_big['rss_mb'] / m_small['rss_mb']:.3f} "
               f"(target <= 1.20)")
