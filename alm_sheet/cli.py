@@ -17,6 +17,8 @@ COMMAND_MODULES = (
     "alm_sheet.commands.spreadsheet",
     "alm_sheet.commands.run",
     "alm_sheet.commands.fit",
+
+    "alm_sheet.commands.fleet",
 )
 
 
