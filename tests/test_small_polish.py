@@ -1,0 +1,377 @@
+"""The small items of issue #14: the time zone of an imported price file, location suggestions,
+help texts, one solver list, the `new` file types, messages for merged cells, a comfort value in
+the wrong column, Excel date serials, a sheet-scoped duplicate name, °C-looking temperatures, the
+board's lockout, board-sim's supervision of its board process and `run`'s lock file."""
+
+import argparse
+import datetime as dt
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import openpyxl
+import pytest
+
+from alm_sheet.cli import build_parser
+from alm_sheet.workbook import read_named_values
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def new_book(run_cli, path):
+    code, _, err = run_cli("new", path)
+    assert code == 0, err
+    return path
+
+
+# ---------------------------------------------------------------- fetch --file: the data's time zone
+
+def write_tidy(path, first, offset, location, n=24, price=30.0):
+    lines = ["timestamp,interval_min,market,location,price_per_mwh,source"]
+    for k in range(n):
+        t = first + dt.timedelta(hours=k)
+        lines.append(f"{t:%Y-%m-%dT%H:%M:%S}{offset},60,DA,{location},{price + k:.2f},test")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_fetch_file_with_caiso_offsets_sets_the_timezone(tmp_path, run_cli):
+    book = new_book(run_cli, tmp_path / "ca.xlsx")
+    assert read_named_values(book, "timezone") == ["America/Chicago"]
+    csv = write_tidy(tmp_path / "sp15.csv", dt.datetime(2023, 8, 15), "-07:00", "TH_SP15_GEN-APND")
+    code, _, err = run_cli("fetch", "--file", csv, "--into", book, "--market", "da")
+    assert code == 0, err
+    assert read_named_values(book, "timezone") == ["America/Los_Angeles"]
+    assert "America/Los_Angeles" in err and "America/Chicago" in err  # said, not silent
+    assert read_named_values(book, "hour_start")[0] == dt.datetime(2023, 8, 15, 0, 0)
+
+
+def test_fetch_file_in_the_workbooks_zone_keeps_it_quietly(tmp_path, run_cli):
+    book = new_book(run_cli, tmp_path / "tx.xlsx")
+    csv = write_tidy(tmp_path / "hou.csv", dt.datetime(2023, 8, 15), "-05:00", "HB_HOUSTON")
+    code, _, err = run_cli("fetch", "--file", csv, "--into", book, "--market", "da")
+    assert code == 0, err
+    assert read_named_values(book, "timezone") == ["America/Chicago"]
+    assert "timezone" not in err
+
+
+def test_fetch_file_across_dst_uses_the_found_zone(tmp_path, run_cli):
+    # 2023-11-05 in California: 25 hours, -07:00 then -08:00; the hour column must read back.
+    book = new_book(run_cli, tmp_path / "fall.xlsx")
+    lines = ["timestamp,interval_min,market,location,price_per_mwh,source"]
+    start = dt.datetime(2023, 11, 5, 7, 0, tzinfo=dt.timezone.utc)  # 00:00 PDT
+    from zoneinfo import ZoneInfo
+
+    for k in range(25):
+        t = (start + dt.timedelta(hours=k)).astimezone(ZoneInfo("America/Los_Angeles"))
+        lines.append(f"{t.isoformat()},60,DA,TH_NP15_GEN-APND,{20 + k},test")
+    (tmp_path / "np15.csv").write_text("\n".join(lines) + "\n")
+    code, _, err = run_cli("fetch", "--file", tmp_path / "np15.csv", "--into", book, "--market", "da")
+    assert code == 0, err
+    assert read_named_values(book, "timezone") == ["America/Los_Angeles"]
+    hours = [h for h in read_named_values(book, "hour_start") if h is not None]
+    assert len(hours) == 25 and hours[1] == hours[2] == dt.datetime(2023, 11, 5, 1, 0)
+
+
+# ---------------------------------------------------------------- location suggestions
+
+@pytest.mark.parametrize("iso, typed, meant", [
+    ("caiso", "SP15", "TH_SP15_GEN-APND"),
+    ("caiso", "np15", "TH_NP15_GEN-APND"),
+    ("ercot", "HOUSTON", "HB_HOUSTON"),
+    ("isone", "NEMASSBOST", ".Z.NEMASSBOST"),
+    ("nyiso", "NYC", "N.Y.C."),
+    ("nyiso", "HUDSON VALLEY", "HUD VL"),
+    ("ercot", "HOU", "HB_HOUSTON"),
+    ("ercot", "north", "HB_NORTH"),
+    ("isone", "BOSTON", ".Z.NEMASSBOST"),
+    ("isone", "MAINE", ".Z.MAINE"),
+    ("nyiso", "CAPITAL", "CAPITL"),
+    ("nyiso", "Long Island", "LONGIL"),
+])
+def test_unknown_location_suggests_close_names(iso, typed, meant, run_cli, tmp_path):
+    code, _, err = run_cli("fetch", "--iso", iso, "--location", typed, "--date", "2023-08-15", "-o",
+                           tmp_path / "p.csv")
+    assert code == 2 and err.count("\n") == 1
+    assert "did you mean" in err and meant in err.split("did you mean", 1)[1]
+
+
+def test_run_suggests_the_same_close_names(run_cli, tmp_path):
+    code, _, err = run_cli("run", "--settings", ROOT / "samples" / "ercot_houston_2023-08-15_hot.xlsx", "--iso",
+                           "caiso", "--location", "SP15", "--port", "loop://", "--offline", "--once",
+                           "--log", tmp_path / "run.sqlite")
+    assert code == 2 and "did you mean" in err and "TH_SP15_GEN-APND" in err
+    assert not (tmp_path / "run.sqlite").exists()
+
+
+# ---------------------------------------------------------------- help texts
+
+def _subparsers(parser, prefix=()):
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            helps = {a.dest: a.help for a in action._choices_actions}
+            for name, sub in action.choices.items():
+                yield prefix + (name,), sub, helps.get(name)
+                yield from _subparsers(sub, prefix + (name,))
+
+
+def _default_texts(default):
+    if isinstance(default, bool):
+        return []
+    if isinstance(default, (int, float)):
+        return [f"{default:g}", str(default)]
+    if isinstance(default, (tuple, list)):
+        return [",".join(f"{v:g}" for v in default)]
+    return [str(default)]
+
+
+def test_every_option_of_every_command_has_help_and_shows_its_default():
+    problems = []
+    for path, sub, sub_help in _subparsers(build_parser()):
+        cmd = " ".join(path)
+        if not sub_help:
+            problems.append(f"{cmd}: no help line")
+        for action in sub._actions:
+            if isinstance(action, (argparse._HelpAction, argparse._SubParsersAction)):
+                continue
+            name = "/".join(action.option_strings) or action.dest
+            if not action.help or action.help == argparse.SUPPRESS:
+                problems.append(f"{cmd} {name}: no help text")
+                continue
+            texts = _default_texts(action.default)
+            if action.default is None or not texts or not action.option_strings:
+                continue
+            shown = sub._get_formatter()._expand_help(action)
+            if "default" not in shown or not any(t in shown for t in texts):
+                problems.append(f"{cmd} {name}: default {action.default!r} not shown in {shown!r}")
+    assert not problems, "\n".join(problems)
+
+
+def test_solver_choices_are_one_list():
+    parser = build_parser()
+    choices = {}
+    for path, sub, _ in _subparsers(parser):
+        for action in sub._actions:
+            if "--solver" in action.option_strings:
+                choices[" ".join(path)] = tuple(action.choices)
+    assert {"optimize", "report", "mpc", "backtest", "run"} <= set(choices)
+    assert len(set(choices.values())) == 1, choices
+
+
+@pytest.mark.parametrize("solver", ["auto", "highs-warm"])
+def test_optimize_takes_every_solver_name(solver, tmp_path, run_cli):
+    book = new_book(run_cli, tmp_path / "s.xlsx")
+    code, out, err = run_cli("optimize", book, "--solver", solver)
+    assert code == 0, err
+    assert read_named_values(book, "solver_status") == ["Optimal"]
+
+
+# ---------------------------------------------------------------- new: the file types it writes
+
+def test_new_with_a_wrong_ending_names_every_type(tmp_path, run_cli):
+    code, _, err = run_cli("new", tmp_path / "day.csv")
+    assert code == 2
+    assert ".xlsx" in err and ".xlsm" in err and ".ods" in err
+    assert not (tmp_path / "day.csv").exists()
+
+
+# ---------------------------------------------------------------- messages naming cells
+
+def test_merged_input_cells_are_named_as_such(tmp_path, run_cli):
+    book = new_book(run_cli, tmp_path / "m.xlsx")
+    wb = openpyxl.load_workbook(book)
+    wb["Inputs"].merge_cells("B8:B9")
+    wb.save(book)
+    code, _, err = run_cli("optimize", book)
+    assert code == 2 and err.count("\n") == 1
+    assert "B9" in err and "merged" in err and "B8:B9" in err and "B8" in err.replace("B8:B9", "")
+
+
+def test_comfort_max_typed_in_the_min_column_names_that_cell(tmp_path, run_cli):
+    # A maximum typed one column too far left: Hourly E9 (comfort_min_hourly_f) holds 78, above the
+    # Inputs maximum of 75. The cell holding the typed value is the one to name.
+    book = new_book(run_cli, tmp_path / "c.xlsx")
+    wb = openpyxl.load_workbook(book)
+    wb["Hourly"]["E9"] = 78
+    wb.save(book)
+    code, _, err = run_cli("optimize", book)
+    assert code == 2 and "Hourly!E9" in err and "78" in err
+
+
+def test_comfort_min_typed_in_the_max_column_names_that_cell(tmp_path, run_cli):
+    # 68 meant as a minimum, typed into Hourly F9 (comfort_max_hourly_f): below the minimum 70. Today's
+    # message names E9, a cell the user never touched.
+    book = new_book(run_cli, tmp_path / "c.xlsx")
+    wb = openpyxl.load_workbook(book)
+    wb["Hourly"]["F9"] = 68
+    wb.save(book)
+    code, _, err = run_cli("optimize", book)
+    assert code == 2 and err.count("\n") == 1
+    assert "Hourly!F9" in err and "68" in err and "Hourly!E9" not in err
+
+
+def test_excel_date_serials_in_the_hour_column_get_a_hint(tmp_path, run_cli):
+    book = new_book(run_cli, tmp_path / "serial.xlsx")
+    wb = openpyxl.load_workbook(book)
+    ws = wb["Hourly"]
+    for k in range(24):
+        cell = ws.cell(row=4 + k, column=1)
+        cell.value = 45153 + k / 24  # 2023-08-15 00:00 + k h as Excel stores it
+        cell.number_format = "General"
+    wb.save(book)
+    code, _, err = run_cli("optimize", book)
+    assert code == 2 and err.count("\n") == 1
+    assert "Excel date serial" in err and "2023-08-15" in err and "yyyy-mm-dd hh:mm" in err
+
+
+def test_a_sheet_scoped_duplicate_of_a_workbook_name_is_refused(tmp_path, run_cli):
+    from openpyxl.workbook.defined_name import DefinedName
+
+    book = new_book(run_cli, tmp_path / "dup.xlsx")
+    wb = openpyxl.load_workbook(book)
+    wb["Inputs"]["C7"] = 5
+    wb["Inputs"].defined_names["p_max_kw"] = DefinedName("p_max_kw", attr_text="Inputs!$C$7")
+    wb.save(book)
+    before = book.read_bytes()
+    code, _, err = run_cli("optimize", book)
+    assert code == 2 and err.count("\n") == 1
+    assert "p_max_kw" in err and "Inputs!$C$7" in err and "Inputs!$B$7" in err
+    assert book.read_bytes() == before
+
+
+# ---------------------------------------------------------------- °C-looking temperatures
+
+def test_outdoor_temperatures_in_celsius_are_warned_about(tmp_path, run_cli):
+    book = new_book(run_cli, tmp_path / "c.xlsx")
+    wb = openpyxl.load_workbook(book)
+    ws = wb["Hourly"]
+    for k in range(24):
+        ws.cell(row=4 + k, column=4).value = 26 + 10 * (k >= 10 and k <= 18)  # 26..36 °C
+    wb.save(book)
+    code, out, err = run_cli("optimize", book)
+    assert code == 0, err
+    assert "warning" in err and "°C" in err and "t_out_f" in err
+
+
+def test_comfort_limits_in_celsius_are_warned_about(tmp_path, run_cli):
+    book = new_book(run_cli, tmp_path / "c.xlsx")
+    wb = openpyxl.load_workbook(book)
+    ws = wb["Inputs"]
+    ws["B13"], ws["B14"] = 21, 24  # comfort_min_f, comfort_max_f as °C
+    wb.save(book)
+    code, out, err = run_cli("optimize", book)
+    assert "warning" in err and "°C" in err and "comfort_min_f" in err
+
+
+def test_a_plain_fahrenheit_day_has_no_warning(tmp_path, run_cli):
+    book = new_book(run_cli, tmp_path / "f.xlsx")
+    code, out, err = run_cli("optimize", book)
+    assert code == 0 and "warning" not in err
+
+
+# ---------------------------------------------------------------- the board
+
+def test_the_third_wrong_code_says_locked_out(run_cli):
+    from alm_sheet.board.sim import VirtualBoard
+
+    with VirtualBoard(code=4321) as vb:
+        errs = []
+        for _ in range(3):
+            code, _, err = run_cli("push", "--levels", "5", "--port", vb.port, "--code", 1111)
+            assert code == 6
+            errs.append(err)
+    assert all("wrong activation code" in e for e in errs)
+    assert "locked out" not in errs[0] + errs[1]
+    assert "locked out" in errs[2] and "30 s" in errs[2]
+
+
+def _board_sim(code):
+    proc = subprocess.Popen([sys.executable, "-m", "alm_sheet.cli", "board-sim", "--code", str(code)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    port = proc.stdout.readline().strip()
+    assert port.startswith("/dev/"), port
+    deadline = time.monotonic() + 5
+    children = []
+    while not children and time.monotonic() < deadline:
+        text = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+        children = [int(p) for p in text]
+        time.sleep(0.05)
+    assert len(children) == 1
+    return proc, children[0]
+
+
+def _gone(pid, timeout=5.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except FileNotFoundError:
+            return True
+        if state == "Z":
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_board_sim_stops_when_its_board_process_dies():
+    proc, board = _board_sim(78)
+    try:
+        os.kill(board, signal.SIGKILL)
+        rc = proc.wait(10)
+        err = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert rc == 5
+    assert err.startswith("alm-sheet: error: ") and "virtual board" in err and "SIGKILL" in err
+
+
+def test_the_board_process_dies_with_board_sim():
+    proc, board = _board_sim(79)
+    try:
+        proc.kill()  # SIGKILL: no handler of ours runs
+        proc.wait(5)
+        assert _gone(board), "the virtual board outlived board-sim"
+    finally:
+        if not _gone(board, 0):
+            os.kill(board, signal.SIGKILL)
+
+
+# ---------------------------------------------------------------- run's lock file
+
+def test_run_removes_its_lock_file_after_a_clean_stop(tmp_path, run_cli):
+    import shutil
+
+    from test_run_inputs import args, tmp as _tmp  # noqa: F401
+    from alm_sheet.board.sim import VirtualBoard
+
+    shutil.copy(ROOT / "samples" / "ercot_houston_2023-08-15_hot.xlsx", tmp_path / "settings.xlsx")
+    lines = ["timestamp,interval_min,market,location,price_per_mwh,source"]
+    for k in range(48):
+        t = dt.datetime(2023, 8, 15) + dt.timedelta(hours=k)
+        for market in ("DA", "RT"):
+            lines.append(f"{t:%Y-%m-%dT%H:%M:%S}-05:00,60,{market},HB_HOUSTON,{30 + k % 24},test")
+    (tmp_path / "prices.csv").write_text("\n".join(lines) + "\n")
+    with VirtualBoard(code=4321) as vb:
+        code, out, err = run_cli(*args(tmp_path, vb.port, "--start", "2023-08-15T06:00", "--steps", "2"))
+    assert code == 0, err
+    assert (tmp_path / "run.sqlite").is_file()
+    assert not (tmp_path / "run.sqlite.lock").exists()
+
+
+def test_the_log_lock_still_excludes_a_second_writer(tmp_path):
+    from alm_sheet.runlog import LogBusyError, RunLog
+
+    path = tmp_path / "run.sqlite"
+    with RunLog.open(path):
+        assert (tmp_path / "run.sqlite.lock").exists()
+        with pytest.raises(LogBusyError):
+            RunLog.open(path)
+    assert not (tmp_path / "run.sqlite.lock").exists()
+    with RunLog.open(path):  # free again after the first closed
+        with pytest.raises(LogBusyError):
+            RunLog.open(path)
