@@ -158,13 +158,13 @@ def _stop_on_signals(stop: threading.Event, say, received: list):
 def _check_location(iso, location):
     """A location the ISO does not know would log 'no price' every hour: refuse it now."""
     from ..prices import locations
-    from ..prices.fetch import source_module
+    from ..prices.fetch import close_locations, source_module
 
     names = [name for name, _ in locations(iso)]
     if location in names:
         return
-    same = [n for n in names if n.lower() == str(location).strip().lower()]
-    hint = f"did you mean {same[0]}?" if same else f"e.g. {', '.join(names[:4])}"
+    close = close_locations(iso, location)
+    hint = f"did you mean {' or '.join(close)}?" if close else f"e.g. {', '.join(names[:4])}"
     raise InputError(f"{location!r} is not one of the {source_module(iso).LABEL} locations; {hint} "
                      f"(all: 'alm-sheet locations --iso {iso}')", where="--location")
 

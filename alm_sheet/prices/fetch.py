@@ -54,12 +54,41 @@ def check_location(iso, location, any_location=False):
                          where="--location")
     if name in mod.LOCATIONS or any_location:
         return name
-    close = difflib.get_close_matches(name.upper(), list(mod.LOCATIONS), n=3, cutoff=0.6)
-    close = [k for k in mod.LOCATIONS if k.upper() == name.upper()] or close
+    close = close_locations(mod.NAME, name)
     hint = f" (did you mean {' or '.join(close)}?)" if close else ""
     raise InputError(f"{mod.LABEL} has no hub or zone {name!r}{hint}: see 'alm-sheet locations "
                      f"--iso {mod.NAME}'; for another real node add --any-location",
                      where="--location")
+
+
+def _squash(text):
+    return "".join(ch for ch in str(text).upper() if ch.isalnum())
+
+
+def close_locations(iso, name, n=3):
+    """Up to ``n`` listed locations of ``iso`` that ``name`` probably means, best first: the same
+    name in other case or punctuation (``nyc`` -> ``N.Y.C.``), listed names containing it
+    (``SP15`` -> ``TH_SP15_GEN-APND``), names whose description contains it (``Boston`` ->
+    ``.Z.NEMASSBOST``), then spelling neighbours (difflib) of the names and their parts."""
+    listed = source_module(iso).LOCATIONS
+    typed = _squash(name)
+    if not typed:
+        return []
+    found = [k for k in listed if _squash(k) == typed]
+    if found:  # only case or punctuation differ: that is the one
+        return found[:n]
+    if len(typed) >= 2:
+        found += [k for k in listed if typed in _squash(k)]
+    if len(typed) >= 3:
+        found += [k for k, text in listed.items() if typed in _squash(text)]
+    by_part = {}
+    for k in listed:
+        for part in [_squash(k)] + [_squash(p) for p in str(k).replace("-", "_").replace(".", "_").split("_")]:
+            if len(part) >= 2:
+                by_part.setdefault(part, []).append(k)
+    for part in difflib.get_close_matches(typed, list(by_part), n=n, cutoff=0.6):
+        found += by_part[part]
+    return list(dict.fromkeys(found))[:n]
 
 
 def normalize_markets(markets):
