@@ -125,6 +125,8 @@ def _default_texts(default):
         return [f"{default:g}", str(default)]
     if isinstance(default, (tuple, list)):
         return [",".join(f"{v:g}" for v in default)]
+    if str(default).startswith(str(ROOT)):  # a file of the checkout, shown relative to it
+        return [str(Path(default).relative_to(ROOT))]
     return [str(default)]
 
 
