@@ -36,7 +36,11 @@ def register(subparsers):
 def cmd_new(args):
     from ..workbook import new_workbook
 
-    if args.xlsm or args.path.lower().endswith(".xlsm"):
+    suffix = Path(args.path).suffix.lower()
+    if not args.xlsm and suffix not in (".xlsx", ".xlsm", ".ods"):
+        raise InputError("a new workbook is .xlsx, .xlsm (Excel buttons) or .ods (Calc buttons); give a name "
+                         "ending in one of them", where=args.path)
+    if args.xlsm or suffix == ".xlsm":
         from ..xlsm import write_xlsm
 
         write_xlsm(args.path, overwrite=args.force)
