@@ -88,11 +88,24 @@ def _cell(store, sheet, letter, row, name=None):
     return f"{base} ({name})" if name else base
 
 
+def _merged(store, sheet, letter, row):
+    """Why a cell reads as empty when it is a hidden part of merged cells, else ''. Stores that
+    can tell (openpyxl) have ``merged_range(sheet, letter, row)``."""
+    find = getattr(store, "merged_range", None)
+    merged = find(sheet, letter, row) if find is not None else None
+    top = merged.split(":")[0] if merged else None
+    if not merged or top == f"{letter}{row}":
+        return ""
+    return (f" ({letter}{row} is inside the merged cells {merged}, whose only value is the one in {top}: unmerge "
+            f"them and type the value into {letter}{row})")
+
+
 def _number(store, value, sheet, letter, row, name, allow_empty=False):
     if value is None or (isinstance(value, str) and not value.strip()):
         if allow_empty:
             return None
-        raise InputError("is empty, a number is needed", _cell(store, sheet, letter, row, name))
+        raise InputError("is empty, a number is needed" + _merged(store, sheet, letter, row),
+                         _cell(store, sheet, letter, row, name))
     if isinstance(value, str) and value.strip().upper() in SPREADSHEET_ERRORS:
         raise InputError(f"holds the error value {value.strip()}, a number is needed",
                          _cell(store, sheet, letter, row, name))
@@ -250,7 +263,7 @@ def read_inputs(store: CellStore):
     hours = []
     for k, v in enumerate(hours_raw):
         if not filled(v):
-            raise InputError("hour start is empty in the middle of the table",
+            raise InputError("hour start is empty in the middle of the table" + _merged(store, sheet, letter, first + k),
                              _cell(store, sheet, letter, first + k, "hour_start"))
         hours.append(_hour_value(store, v, sheet, letter, first + k))
     check_hour_steps(store, hours, sheet, letter, first, timezone)

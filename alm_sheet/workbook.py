@@ -84,6 +84,11 @@ class OpenpyxlStore:
     def has_sheet(self, sheet):
         return sheet in self.wb.sheetnames
 
+    def merged_range(self, sheet, letter, row):
+        """'B8:B9' when the cell is part of merged cells, else None (asked only for messages)."""
+        coord = f"{letter}{row}"
+        return next((r.coord for r in self.wb[sheet].merged_cells.ranges if coord in r), None)
+
     def last_used_row(self, sheet):
         return self.wb[sheet].max_row
 
