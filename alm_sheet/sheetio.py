@@ -294,6 +294,7 @@ def read_inputs(store: CellStore):
             else:
                 cmax_hourly = arr if cmax_hourly is None else np.where(np.isnan(cmax_hourly), arr, cmax_hourly)
     lo, hi = expand_comfort(settings, n, cmin_hourly, cmax_hourly)
+    _check_comfort_order(store, lo, hi, columns, per_hour, raw, filled)
 
     hourly = HourlyInputs(hours, price_da, t_out, lo, hi, price_rt, heat_gain_f=heat_gain)
 
@@ -304,6 +305,40 @@ def read_inputs(store: CellStore):
 
     validate_hourly(hourly, where_hour)
     return settings, hourly, {"timezone": timezone, "location": location}
+
+
+def _check_comfort_order(store, lo, hi, columns, per_hour, raw, filled):
+    """A per-hour comfort limit on the wrong side of the other limit, named by the cell the user
+    typed (a maximum typed into the minimum column, or the other way round), not by the cell
+    whose constant it collides with."""
+    bad = np.flatnonzero(lo > hi)
+    if not bad.size:
+        return
+    k = int(bad[0])
+
+    def source(side):  # (cell of hour k's limit, typed per hour?)
+        column = f"comfort_{side}_hourly_f"
+        if column in columns and filled((raw[column] + [None] * (k + 1))[k]):
+            s, l, r1, _ = columns[column]
+            return _cell(store, s, l, r1 + k, column), True
+        key = f"comfort_{side}_f"
+        if key in per_hour:
+            _, s, l, r1, _ = per_hour[key]
+            return _cell(store, s, l, r1 + k, key), True
+        ref = parse_ref(store.name_ref(key) or "")
+        return (_cell(store, ref[0], ref[1], ref[2], key) if ref else key), False
+
+    (min_cell, min_typed), (max_cell, max_typed) = source("min"), source("max")
+    label = lambda cell: cell.split(": ", 1)[-1]  # noqa: E731 - the cell without the file name
+    text = f"comfort_min_f ({lo[k]}) is greater than comfort_max_f ({hi[k]}) in hour {k}"
+    if max_typed and not min_typed:
+        where = max_cell
+        text += f", the minimum from {label(min_cell)}: a lowest limit typed into the highest column?"
+    else:
+        where = min_cell
+        text += f", the maximum from {label(max_cell)}" + (": a highest limit typed into the lowest column?"
+                                                              if min_typed and not max_typed else "")
+    raise InputError(text, where)
 
 
 def write_hourly_columns(store: CellStore, columns: dict, validate: bool = True):
