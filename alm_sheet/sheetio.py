@@ -177,6 +177,23 @@ def _hour_value(store, value, sheet, letter, row):
                      _cell(store, sheet, letter, row, "hour_start"))
 
 
+# Hour numbers this large are date serials shown as numbers (General format): 20000 is 1954-10-03,
+# 80000 is 2119-01-10; a table of at most MAX_HOURS rows never counts hours this far.
+EXCEL_SERIAL_RANGE = (20000, 80000)
+
+
+def _serial_hint(value):
+    """' looks like an Excel date serial ...' for a number in EXCEL_SERIAL_RANGE, else ''."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+            not EXCEL_SERIAL_RANGE[0] <= value < EXCEL_SERIAL_RANGE[1]:
+        return ""
+    # Serials above 60 count days from 1899-12-30 (Excel's 1900 leap-year bug is below them).
+    when = dt.datetime(1899, 12, 30) + dt.timedelta(days=float(value))
+    when = (when + dt.timedelta(seconds=30)).replace(second=0, microsecond=0)
+    return (f"{value:g} looks like an Excel date serial ({when:%Y-%m-%d %H:%M}), not an hour number: format the "
+            f"hour column as a date-time (Format Cells, custom yyyy-mm-dd hh:mm), or number the hours 0, 1, 2, ...")
+
+
 def check_hour_steps(store, hours, sheet, letter, first_row, timezone):
     """Hours must follow each other by one hour (one clock hour in real time across DST)."""
     if not hours:
@@ -198,7 +215,9 @@ def check_hour_steps(store, hours, sheet, letter, first_row, timezone):
         previous_utc = None
         for k, h in enumerate(hours):
             if not isinstance(h, dt.datetime):
-                raise InputError("mixes date-times and hour numbers", _cell(store, sheet, letter, first_row + k))
+                hint = _serial_hint(h)
+                raise InputError("mixes date-times and hour numbers" + (f": {hint}" if hint else ""),
+                                 _cell(store, sheet, letter, first_row + k))
             # A repeated wall-clock hour (DST fall-back) is the second occurrence: fold=1.
             fold = 1 if k and h == hours[k - 1] else 0
             aware = h.replace(tzinfo=zone, fold=fold)
@@ -212,6 +231,9 @@ def check_hour_steps(store, hours, sheet, letter, first_row, timezone):
                     f"(missing or repeated hours?)", _cell(store, sheet, letter, first_row + k, "hour_start"))
             previous_utc = utc
     else:
+        for k, h in enumerate(hours):
+            if _serial_hint(h):
+                raise InputError(_serial_hint(h), _cell(store, sheet, letter, first_row + k, "hour_start"))
         for k in range(1, len(hours)):
             if not isinstance(hours[k], float) or hours[k] - hours[k - 1] != 1:
                 raise InputError(f"hour {hours[k]!r} does not follow {hours[k - 1]!r} by one hour",
