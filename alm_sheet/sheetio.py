@@ -190,7 +190,7 @@ def _serial_hint(value):
     # Serials above 60 count days from 1899-12-30 (Excel's 1900 leap-year bug is below them).
     when = dt.datetime(1899, 12, 30) + dt.timedelta(days=float(value))
     when = (when + dt.timedelta(seconds=30)).replace(second=0, microsecond=0)
-    return (f"{value:g} looks like an Excel date serial ({when:%Y-%m-%d %H:%M}), not an hour number: format the "
+    return (f"{value:.10g} looks like an Excel date serial ({when:%Y-%m-%d %H:%M}), not an hour number: format the "
             f"hour column as a date-time (Format Cells, custom yyyy-mm-dd hh:mm), or number the hours 0, 1, 2, ...")
 
 
