@@ -79,7 +79,16 @@ class OpenpyxlStore:
 
     def name_ref(self, name):
         defn = self.wb.defined_names.get(name)
-        return None if defn is None else defn.attr_text
+        ref = None if defn is None else defn.attr_text
+        # A name scoped to one sheet wins over the workbook's inside that sheet's formulas: refuse
+        # the ambiguity instead of silently reading the workbook-level cell.
+        for ws in self.wb.worksheets:
+            local = ws.defined_names.get(name)
+            if local is not None and ref is not None and local.attr_text != ref:
+                raise InputError(f"defined name '{name}' exists twice: for the workbook ({ref}) and for sheet "
+                                 f"{ws.title} only ({local.attr_text}); delete one of them (Name Manager)",
+                                 where=self.label)
+        return ref
 
     def has_sheet(self, sheet):
         return sheet in self.wb.sheetnames
