@@ -16,7 +16,7 @@ from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 import numpy as np
 
 from . import contract as C
-from .errors import InputError
+from .errors import InputError, InputWarning
 from .plan import Plan
 from .settings import MAX_HOURS, HourlyInputs, Settings, expand_comfort, expand_heat_gain, validate_hourly
 
@@ -305,6 +305,7 @@ def read_inputs(store: CellStore):
     heat_gain = expand_heat_gain(settings, n, optional_column("heat_gain_hourly_f"))
     cmin_hourly = optional_column("comfort_min_hourly_f")
     cmax_hourly = optional_column("comfort_max_hourly_f")
+    typed = {"comfort_min_hourly_f": cmin_hourly, "comfort_max_hourly_f": cmax_hourly}  # NaN: not typed
     # comfort_min_f / comfort_max_f may themselves name one cell per hour.
     for key, target in (("comfort_min_f", "min"), ("comfort_max_f", "max")):
         if key in per_hour:
@@ -326,7 +327,54 @@ def read_inputs(store: CellStore):
         return _cell(store, s, l, r1 + k, name)
 
     validate_hourly(hourly, where_hour)
+    import warnings
+
+    for text in celsius_warnings(store, settings, hourly, columns, per_hour, typed):
+        warnings.warn(InputWarning(text), stacklevel=2)
     return settings, hourly, {"timezone": timezone, "location": location}
+
+
+# Indoor temperatures in this band are comfortable in °C and impossible in °F; an outdoor day whose
+# highest reading is in CELSIUS_OUTDOOR_MAX is hot in °C and near freezing in °F.
+CELSIUS_INDOOR = (5.0, 40.0)
+CELSIUS_OUTDOOR_MAX = (25.0, 50.0)
+
+
+def _c_to_f(temp_c):
+    return temp_c * 9.0 / 5.0 + 32.0
+
+
+def celsius_warnings(store, settings, hourly, columns, per_hour, typed):
+    """Texts warning that temperatures look like °C (the model works in °F), naming the cells;
+    ``typed``: the per-hour comfort columns as read (NaN where empty), or None."""
+    out = []
+    indoor = []
+    for name in ("comfort_min_f", "comfort_max_f", "t_set_f", "t_initial_f"):
+        resolved = _resolve(store, name, required=False)
+        value = getattr(settings, name)
+        if resolved is not None and name not in per_hour and CELSIUS_INDOOR[0] <= value <= CELSIUS_INDOOR[1]:
+            indoor.append(f"{_cell(store, *resolved[:3], name).split(': ', 1)[-1]} = {value:g}")
+    for name, arr in typed.items():
+        if arr is None:
+            continue
+        inside = np.flatnonzero((arr >= CELSIUS_INDOOR[0]) & (arr <= CELSIUS_INDOOR[1]))
+        if inside.size and name in columns:
+            s, l, r1, _ = columns[name]
+            indoor.append(f"{s}!{l}{r1 + int(inside[0])} ({name}) = {arr[inside[0]]:g}")
+    if indoor:
+        first = float(indoor[0].rsplit("= ", 1)[1])
+        out.append(f"{', '.join(indoor[:3])}: indoor temperatures in °C? The model works in °F "
+                   f"({first:g} °C = {_c_to_f(first):.1f} °F); convert them")
+    t_out = np.asarray(hourly.t_out_f, dtype=float)
+    if t_out.size and CELSIUS_OUTDOOR_MAX[0] <= t_out.max() <= CELSIUS_OUTDOOR_MAX[1] and t_out.min() >= -10:
+        s, l, r1, _ = columns["t_out_f"]
+        cells = f"{s}!{l}{r1}:{l}{r1 + t_out.size - 1}" if t_out.size > 1 else f"{s}!{l}{r1}"
+        out.append(f"{store.label}: {cells} (t_out_f): the outdoor temperatures run from {t_out.min():g} to "
+                   f"{t_out.max():g}: °C? The model works in °F ({t_out.max():g} °C = {_c_to_f(t_out.max()):.1f} °F; "
+                   f"at {t_out.max():g} °F an AC has nothing to cool); convert them if so")
+    if indoor:
+        out[0] = f"{store.label}: {out[0]}"
+    return out
 
 
 def _check_comfort_order(store, lo, hi, columns, per_hour, raw, filled):

@@ -184,8 +184,16 @@ def press(action: str, store, alert: Optional[Callable[[str], None]] = None, **k
 def press_code(action: str, store, alert: Optional[Callable[[str], None]] = None, **kwargs):
     """:func:`press` with the exit code the command line would give: (0 or the error's
     ``exit_code``, e.g. 2 bad input, 5 price source or board link; message)."""
+    import warnings
+
+    from .errors import InputWarning
+
     try:
-        message, code = ACTIONS[action](store, **kwargs), 0
+        with warnings.catch_warnings(record=True) as said:
+            warnings.simplefilter("always", InputWarning)
+            message, code = ACTIONS[action](store, **kwargs), 0
+        # No terminal behind a button: input warnings go into the status line.
+        message += "".join(f"; warning: {w.message}" for w in said if issubclass(w.category, InputWarning))
     except AlmSheetError as exc:
         message, code = f"error: {exc}", exc.exit_code
     except Exception as exc:  # noqa: BLE001 - a button must report, not crash the host application

@@ -268,6 +268,18 @@ def test_comfort_limits_in_celsius_are_warned_about(tmp_path, run_cli):
     assert "warning" in err and "°C" in err and "comfort_min_f" in err
 
 
+def test_a_button_shows_the_warning_in_its_status(tmp_path, run_cli):
+    from alm_sheet import xl
+    from alm_sheet.workbook import OpenpyxlStore, open_workbook
+
+    book = new_book(run_cli, tmp_path / "b.xlsx")
+    wb = openpyxl.load_workbook(book)
+    wb["Inputs"]["B12"] = 22  # t_set_f as °C
+    wb.save(book)
+    ok, message = xl.press("optimize", OpenpyxlStore(open_workbook(book), book.name, book))
+    assert ok and message.startswith("optimized 24 h") and "warning:" in message and "t_set_f" in message
+
+
 def test_a_plain_fahrenheit_day_has_no_warning(tmp_path, run_cli):
     book = new_book(run_cli, tmp_path / "f.xlsx")
     code, out, err = run_cli("optimize", book)
