@@ -56,9 +56,10 @@ class NakError(BoardError):
 
 
 class WrongCodeError(NakError):
-    """Login with a wrong activation code."""
+    """Login with a wrong activation code; ``locked_out``: it was the one that locked logins."""
 
     exit_code = 6
+    locked_out = False
 
 
 class VerifyError(BoardError):
@@ -206,7 +207,19 @@ class BoardClient:
 
     def login(self, code):
         code = _check_code(code)
-        self.transact(P.CMD_LOGIN, bytes([code >> 8, code & 0xFF]))
+        try:
+            self.transact(P.CMD_LOGIN, bytes([code >> 8, code & 0xFF]))
+        except WrongCodeError as exc:
+            # The board answers the wrong code that locks it out like the others: ask it, so this
+            # message (not only the next attempt's) says that logins are now locked.
+            try:
+                locked = self.status().locked_out
+            except BoardError:
+                locked = False
+            if locked:
+                exc.locked_out = True
+                exc.args = (f"{exc.args[0]}; logins are now {P.REASONS[P.ERR_LOCKED_OUT]}",)
+            raise
 
     def logout(self):
         self.transact(P.CMD_LOGOUT)
