@@ -139,15 +139,43 @@ class VirtualBoard:
         self.stop()
 
 
+def _die_with_parent():
+    """A ``preexec_fn`` (Linux): the child gets SIGTERM when its parent dies, even by SIGKILL, so
+    an orphaned board never keeps its pty alive. Elsewhere: None (no such call)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import ctypes
+
+    prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up before the fork
+    parent = os.getpid()
+    pr_set_pdeathsig = 1
+
+    def preexec():
+        prctl(pr_set_pdeathsig, int(signal.SIGTERM))
+        if os.getppid() != parent:  # the parent died before the call above
+            os._exit(1)
+    return preexec
+
+
 def run_foreground(code=None, speed=None, eeprom=None) -> int:
-    """``alm-sheet board-sim``: run the virtual board, its output on our stdout, until Ctrl-C."""
+    """``alm-sheet board-sim``: run the virtual board, its output on our stdout, until Ctrl-C.
+
+    The board and this process live and die together: SIGTERM or Ctrl-C here stops the board,
+    the board dies with us (SIGKILL included), and a board killed by a signal ends this command
+    with a one-line error (exit 5)."""
     args = board_args(code, speed, eeprom)
     sys.stdout.flush()
-    proc = subprocess.Popen(args)
+    proc = subprocess.Popen(args, preexec_fn=_die_with_parent())
+    asked = []
+
+    def stop(*_):
+        asked.append(True)
+        proc.terminate()
+
     # Stopping us must stop the board too, or an orphan keeps the pty alive.
-    previous = signal.signal(signal.SIGTERM, lambda *_: proc.terminate())
+    previous = signal.signal(signal.SIGTERM, stop)
     try:
-        return proc.wait()
+        rc = proc.wait()
     except KeyboardInterrupt:
         proc.send_signal(signal.SIGINT)
         proc.wait()
@@ -157,3 +185,7 @@ def run_foreground(code=None, speed=None, eeprom=None) -> int:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+    if rc < 0 and not asked:
+        raise BoardError(f"the virtual board (pid {proc.pid}) was killed by {signal.Signals(-rc).name}; "
+                         "its port is gone")
+    return rc
