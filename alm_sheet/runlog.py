@@ -117,7 +117,7 @@ class RunLog:
     def __init__(self, path, conn, lock_fd=None):
         self.path = Path(path)
         self.conn = conn
-        self._lock_fd = lock_fd
+        self._lock_fd = lock_fd  # (fd, lock file) from _lock, or None
 
     # -- opening ------------------------------------------------------------------------
     @classmethod
@@ -283,23 +283,37 @@ def _row_dict(row):
 
 
 def _lock(path: Path):
-    """An exclusive lock beside the log so two services never write the same log."""
+    """An exclusive lock beside the log so two services never write the same log: (fd, lock path),
+    or None where advisory locks do not exist. :func:`_unlock` removes the file again."""
     try:
         import fcntl
     except ImportError:  # Windows: no advisory locks here; one service per log is then up to the user
         return None
     lock_path = path.with_name(path.name + ".lock")
-    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
+    while True:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise LogBusyError(f"{path} is in use by another 'alm-sheet run' (lock {lock_path})") from None
+        # The previous holder removes the file as it lets go: a lock taken on the file it removed
+        # (opened just before) guards nothing, so take it again on the file that is there now.
+        try:
+            if os.fstat(fd).st_ino == os.stat(lock_path).st_ino:
+                return fd, lock_path
+        except FileNotFoundError:
+            pass
         os.close(fd)
-        raise LogBusyError(f"{path} is in use by another 'alm-sheet run' (lock {lock_path})") from None
-    return fd
 
 
-def _unlock(fd):
-    if fd is not None:
+def _unlock(lock):
+    if lock is not None:
+        fd, lock_path = lock
+        try:
+            lock_path.unlink()  # while still holding it, so no one locks the file being removed
+        except OSError:
+            pass
         os.close(fd)  # closing the descriptor releases the flock
 
 

@@ -43,7 +43,7 @@ def test_run_report_never_replaces_the_log(tmp, run_cli):
     code, _, err = run_cli("run-report", log, "-o", tmp)
     assert code == 2 and "must be a file name, not a folder" in err
     assert log.read_bytes() == before and len(step_rows(tmp)) == 1  # the history is intact
-    assert sorted(p.name for p in tmp.iterdir()) == ["prices.csv", "run.sqlite", "run.sqlite.lock", "settings.xlsx"]
+    assert sorted(p.name for p in tmp.iterdir()) == ["prices.csv", "run.sqlite", "settings.xlsx"]  # no .lock left
     code, out, err = run_cli("run-report", log, "-o", tmp / "report.xlsx")
     assert code == 0, err
     assert openpyxl.load_workbook(tmp / "report.xlsx").sheetnames[:2] == ["Run", "Events"]

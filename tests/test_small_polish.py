@@ -389,3 +389,38 @@ def test_the_log_lock_still_excludes_a_second_writer(tmp_path):
     with RunLog.open(path):  # free again after the first closed
         with pytest.raises(LogBusyError):
             RunLog.open(path)
+
+
+def test_removing_the_lock_file_never_lets_two_writers_in(tmp_path):
+    # Threads contend for the lock (flock is per open file, so threads exclude each other like
+    # processes): the file removed on release must never leave two holders.
+    import threading
+
+    from alm_sheet.runlog import LogBusyError, _lock, _unlock
+
+    path = tmp_path / "run.sqlite"
+    state = {"holders": 0, "max": 0, "taken": 0}
+    guard = threading.Lock()
+
+    def contend():
+        for _ in range(500):
+            try:
+                lock = _lock(path)
+            except LogBusyError:
+                continue
+            with guard:
+                state["holders"] += 1
+                state["taken"] += 1
+                state["max"] = max(state["max"], state["holders"])
+            time.sleep(0.0002)
+            with guard:
+                state["holders"] -= 1
+            _unlock(lock)
+
+    threads = [threading.Thread(target=contend) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert state["taken"] > 0 and state["max"] == 1
+    assert not (tmp_path / "run.sqlite.lock").exists()
