@@ -6,7 +6,7 @@ import importlib
 import sys
 
 from . import __version__
-from .errors import AlmSheetError, InputWarning
+from .errors import AlmSheetError
 
 # One module per group of sub-commands (each defines register(subparsers)).
 COMMAND_MODULES = (
@@ -33,22 +33,9 @@ def build_parser():
     return parser
 
 
-def _show_warning(original):
-    def show(message, category, filename, lineno, file=None, line=None):
-        if issubclass(category, InputWarning):
-            print(f"alm-sheet: warning: {message}", file=sys.stderr)
-        else:
-            original(message, category, filename, lineno, file, line)
-    return show
-
-
 def main(argv=None):
-    import warnings
-
     parser = build_parser()
     args = parser.parse_args(argv)
-    original = warnings.showwarning
-    warnings.showwarning = _show_warning(original)  # input warnings as one plain line each
     try:
         return int(args.func(args) or 0)
     except AlmSheetError as exc:
@@ -64,8 +51,6 @@ def main(argv=None):
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 1
-    finally:
-        warnings.showwarning = original
 
 
 if __name__ == "__main__":

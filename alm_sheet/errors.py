@@ -19,11 +19,6 @@ class InputError(AlmSheetError):
         super().__init__(f"{where}: {message}" if where else message)
 
 
-class InputWarning(UserWarning):
-    """Input that reads but is probably not what the user meant (e.g. °C in a °F column); the
-    command line prints it as ``alm-sheet: warning: ...`` and carries on."""
-
-
 class InfeasibleError(AlmSheetError):
     """A hard constraint (comfort zone in hard mode) cannot be met by the unit."""
 

@@ -16,7 +16,7 @@ from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 import numpy as np
 
 from . import contract as C
-from .errors import InputError, InputWarning
+from .errors import InputError
 from .plan import Plan
 from .settings import MAX_HOURS, HourlyInputs, Settings, expand_comfort, expand_heat_gain, validate_hourly
 
@@ -88,24 +88,11 @@ def _cell(store, sheet, letter, row, name=None):
     return f"{base} ({name})" if name else base
 
 
-def _merged(store, sheet, letter, row):
-    """Why a cell reads as empty when it is a hidden part of merged cells, else ''. Stores that
-    can tell (openpyxl) have ``merged_range(sheet, letter, row)``."""
-    find = getattr(store, "merged_range", None)
-    merged = find(sheet, letter, row) if find is not None else None
-    top = merged.split(":")[0] if merged else None
-    if not merged or top == f"{letter}{row}":
-        return ""
-    return (f" ({letter}{row} is inside the merged cells {merged}, whose only value is the one in {top}: unmerge "
-            f"them and type the value into {letter}{row})")
-
-
 def _number(store, value, sheet, letter, row, name, allow_empty=False):
     if value is None or (isinstance(value, str) and not value.strip()):
         if allow_empty:
             return None
-        raise InputError("is empty, a number is needed" + _merged(store, sheet, letter, row),
-                         _cell(store, sheet, letter, row, name))
+        raise InputError("is empty, a number is needed", _cell(store, sheet, letter, row, name))
     if isinstance(value, str) and value.strip().upper() in SPREADSHEET_ERRORS:
         raise InputError(f"holds the error value {value.strip()}, a number is needed",
                          _cell(store, sheet, letter, row, name))
@@ -177,21 +164,14 @@ def _hour_value(store, value, sheet, letter, row):
                      _cell(store, sheet, letter, row, "hour_start"))
 
 
-# Hour numbers this large are date serials shown as numbers (General format): 20000 is 1954-10-03,
-# 80000 is 2119-01-10; a table of at most MAX_HOURS rows never counts hours this far.
-EXCEL_SERIAL_RANGE = (20000, 80000)
-
-
 def _serial_hint(value):
-    """' looks like an Excel date serial ...' for a number in EXCEL_SERIAL_RANGE, else ''."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-            not EXCEL_SERIAL_RANGE[0] <= value < EXCEL_SERIAL_RANGE[1]:
+    """': 45153.25 looks like an Excel date serial (2023-08-15 06:00) ...' for a number from 20000 to
+    80000 (1954 to 2119 as a date: no table counts hours that far), else ''."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 20000 <= value < 80000:
         return ""
-    # Serials above 60 count days from 1899-12-30 (Excel's 1900 leap-year bug is below them).
-    when = dt.datetime(1899, 12, 30) + dt.timedelta(days=float(value))
-    when = (when + dt.timedelta(seconds=30)).replace(second=0, microsecond=0)
-    return (f"{value:.10g} looks like an Excel date serial ({when:%Y-%m-%d %H:%M}), not an hour number: format the "
-            f"hour column as a date-time (Format Cells, custom yyyy-mm-dd hh:mm), or number the hours 0, 1, 2, ...")
+    when = dt.datetime(1899, 12, 30) + dt.timedelta(days=float(value), seconds=30)  # rounded to the minute
+    return (f": {value:.10g} looks like an Excel date serial ({when:%Y-%m-%d %H:%M}); format the cell as a "
+            f"date-time (yyyy-mm-dd hh:mm)")
 
 
 def check_hour_steps(store, hours, sheet, letter, first_row, timezone):
@@ -215,8 +195,7 @@ def check_hour_steps(store, hours, sheet, letter, first_row, timezone):
         previous_utc = None
         for k, h in enumerate(hours):
             if not isinstance(h, dt.datetime):
-                hint = _serial_hint(h)
-                raise InputError("mixes date-times and hour numbers" + (f": {hint}" if hint else ""),
+                raise InputError("mixes date-times and hour numbers" + _serial_hint(h),
                                  _cell(store, sheet, letter, first_row + k))
             # A repeated wall-clock hour (DST fall-back) is the second occurrence: fold=1.
             fold = 1 if k and h == hours[k - 1] else 0
@@ -231,9 +210,6 @@ def check_hour_steps(store, hours, sheet, letter, first_row, timezone):
                     f"(missing or repeated hours?)", _cell(store, sheet, letter, first_row + k, "hour_start"))
             previous_utc = utc
     else:
-        for k, h in enumerate(hours):
-            if _serial_hint(h):
-                raise InputError(_serial_hint(h), _cell(store, sheet, letter, first_row + k, "hour_start"))
         for k in range(1, len(hours)):
             if not isinstance(hours[k], float) or hours[k] - hours[k - 1] != 1:
                 raise InputError(f"hour {hours[k]!r} does not follow {hours[k - 1]!r} by one hour",
@@ -285,7 +261,7 @@ def read_inputs(store: CellStore):
     hours = []
     for k, v in enumerate(hours_raw):
         if not filled(v):
-            raise InputError("hour start is empty in the middle of the table" + _merged(store, sheet, letter, first + k),
+            raise InputError("hour start is empty in the middle of the table",
                              _cell(store, sheet, letter, first + k, "hour_start"))
         hours.append(_hour_value(store, v, sheet, letter, first + k))
     check_hour_steps(store, hours, sheet, letter, first, timezone)
@@ -305,7 +281,6 @@ def read_inputs(store: CellStore):
     heat_gain = expand_heat_gain(settings, n, optional_column("heat_gain_hourly_f"))
     cmin_hourly = optional_column("comfort_min_hourly_f")
     cmax_hourly = optional_column("comfort_max_hourly_f")
-    typed = {"comfort_min_hourly_f": cmin_hourly, "comfort_max_hourly_f": cmax_hourly}  # NaN: not typed
     # comfort_min_f / comfort_max_f may themselves name one cell per hour.
     for key, target in (("comfort_min_f", "min"), ("comfort_max_f", "max")):
         if key in per_hour:
@@ -317,7 +292,6 @@ def read_inputs(store: CellStore):
             else:
                 cmax_hourly = arr if cmax_hourly is None else np.where(np.isnan(cmax_hourly), arr, cmax_hourly)
     lo, hi = expand_comfort(settings, n, cmin_hourly, cmax_hourly)
-    _check_comfort_order(store, lo, hi, columns, per_hour, raw, filled)
 
     hourly = HourlyInputs(hours, price_da, t_out, lo, hi, price_rt, heat_gain_f=heat_gain)
 
@@ -327,88 +301,7 @@ def read_inputs(store: CellStore):
         return _cell(store, s, l, r1 + k, name)
 
     validate_hourly(hourly, where_hour)
-    import warnings
-
-    for text in celsius_warnings(store, settings, hourly, columns, per_hour, typed):
-        warnings.warn(InputWarning(text), stacklevel=2)
     return settings, hourly, {"timezone": timezone, "location": location}
-
-
-# Indoor temperatures in this band are comfortable in °C and impossible in °F; an outdoor day whose
-# highest reading is in CELSIUS_OUTDOOR_MAX is hot in °C and near freezing in °F.
-CELSIUS_INDOOR = (5.0, 40.0)
-CELSIUS_OUTDOOR_MAX = (25.0, 50.0)
-
-
-def _c_to_f(temp_c):
-    return temp_c * 9.0 / 5.0 + 32.0
-
-
-def celsius_warnings(store, settings, hourly, columns, per_hour, typed):
-    """Texts warning that temperatures look like °C (the model works in °F), naming the cells;
-    ``typed``: the per-hour comfort columns as read (NaN where empty), or None."""
-    out = []
-    indoor = []
-    for name in ("comfort_min_f", "comfort_max_f", "t_set_f", "t_initial_f"):
-        resolved = _resolve(store, name, required=False)
-        value = getattr(settings, name)
-        if resolved is not None and name not in per_hour and CELSIUS_INDOOR[0] <= value <= CELSIUS_INDOOR[1]:
-            indoor.append(f"{_cell(store, *resolved[:3], name).split(': ', 1)[-1]} = {value:g}")
-    for name, arr in typed.items():
-        if arr is None:
-            continue
-        inside = np.flatnonzero((arr >= CELSIUS_INDOOR[0]) & (arr <= CELSIUS_INDOOR[1]))
-        if inside.size and name in columns:
-            s, l, r1, _ = columns[name]
-            indoor.append(f"{s}!{l}{r1 + int(inside[0])} ({name}) = {arr[inside[0]]:g}")
-    if indoor:
-        first = float(indoor[0].rsplit("= ", 1)[1])
-        out.append(f"{', '.join(indoor[:3])}: indoor temperatures in °C? The model works in °F "
-                   f"({first:g} °C = {_c_to_f(first):.1f} °F); convert them")
-    t_out = np.asarray(hourly.t_out_f, dtype=float)
-    if t_out.size and CELSIUS_OUTDOOR_MAX[0] <= t_out.max() <= CELSIUS_OUTDOOR_MAX[1] and t_out.min() >= -10:
-        s, l, r1, _ = columns["t_out_f"]
-        cells = f"{s}!{l}{r1}:{l}{r1 + t_out.size - 1}" if t_out.size > 1 else f"{s}!{l}{r1}"
-        out.append(f"{store.label}: {cells} (t_out_f): the outdoor temperatures run from {t_out.min():g} to "
-                   f"{t_out.max():g}: °C? The model works in °F ({t_out.max():g} °C = {_c_to_f(t_out.max()):.1f} °F; "
-                   f"at {t_out.max():g} °F an AC has nothing to cool); convert them if so")
-    if indoor:
-        out[0] = f"{store.label}: {out[0]}"
-    return out
-
-
-def _check_comfort_order(store, lo, hi, columns, per_hour, raw, filled):
-    """A per-hour comfort limit on the wrong side of the other limit, named by the cell the user
-    typed (a maximum typed into the minimum column, or the other way round), not by the cell
-    whose constant it collides with."""
-    bad = np.flatnonzero(lo > hi)
-    if not bad.size:
-        return
-    k = int(bad[0])
-
-    def source(side):  # (cell of hour k's limit, typed per hour?)
-        column = f"comfort_{side}_hourly_f"
-        if column in columns and filled((raw[column] + [None] * (k + 1))[k]):
-            s, l, r1, _ = columns[column]
-            return _cell(store, s, l, r1 + k, column), True
-        key = f"comfort_{side}_f"
-        if key in per_hour:
-            _, s, l, r1, _ = per_hour[key]
-            return _cell(store, s, l, r1 + k, key), True
-        ref = parse_ref(store.name_ref(key) or "")
-        return (_cell(store, ref[0], ref[1], ref[2], key) if ref else key), False
-
-    (min_cell, min_typed), (max_cell, max_typed) = source("min"), source("max")
-    label = lambda cell: cell.split(": ", 1)[-1]  # noqa: E731 - the cell without the file name
-    text = f"comfort_min_f ({lo[k]}) is greater than comfort_max_f ({hi[k]}) in hour {k}"
-    if max_typed and not min_typed:
-        where = max_cell
-        text += f", the minimum from {label(min_cell)}: a lowest limit typed into the highest column?"
-    else:
-        where = min_cell
-        text += f", the maximum from {label(max_cell)}" + (": a highest limit typed into the lowest column?"
-                                                              if min_typed and not max_typed else "")
-    raise InputError(text, where)
 
 
 def write_hourly_columns(store: CellStore, columns: dict, validate: bool = True):
@@ -480,7 +373,38 @@ def plan_store(store: CellStore, solver: str = "cbc", now: dt.datetime | None = 
         raise InfeasibleError(f"{store.label}: {exc}") from None
     stamp = (now or dt.datetime.now()).strftime("%Y-%m-%d %H:%M:%S")
     write_plan(store, plan, hourly, stamp, digest=inputs_digest(settings, hourly))
+    plan.warnings = list(getattr(plan, "warnings", ())) + indoor_celsius_warnings(store, settings, hourly)
     return plan
+
+
+# Indoor temperatures in this band are comfortable in °C and impossible in °F.
+CELSIUS_INDOOR = (5.0, 40.0)
+
+
+def indoor_celsius_warnings(store: CellStore, settings: Settings, hourly: HourlyInputs) -> list:
+    """A warning naming the indoor temperatures (comfort limits, set point, T(0), per-hour comfort
+    cells) that look like °C, e.g. comfort_min_f = 21: the model works in °F."""
+    def ref(name, k=0):
+        parsed = parse_ref(store.name_ref(name) or "")
+        return f"{parsed[0]}!{parsed[1]}{parsed[2] + k}" if parsed else name
+
+    def celsius(value):
+        return CELSIUS_INDOOR[0] <= value <= CELSIUS_INDOOR[1]
+
+    found = [(f"{ref(name)} ({name})", getattr(settings, name))
+             for name in ("comfort_min_f", "comfort_max_f", "t_set_f", "t_initial_f")
+             if celsius(getattr(settings, name)) and store.name_ref(name)]
+    for name, column, constant in (("comfort_min_hourly_f", hourly.comfort_min_f, settings.comfort_min_f),
+                                   ("comfort_max_hourly_f", hourly.comfort_max_f, settings.comfort_max_f)):
+        typed = [k for k, v in enumerate(np.asarray(column, dtype=float)) if celsius(v) and v != constant]
+        if typed and store.name_ref(name):
+            found.append((f"{ref(name, typed[0])} ({name})", float(column[typed[0]])))
+    if not found:
+        return []
+    shown = ", ".join(f"{cell} = {value:g}" for cell, value in found[:3])
+    first = found[0][1]
+    return [f"{store.label}: {shown}: indoor temperatures in °C? The model works in °F ({first:g} °C = "
+            f"{first * 1.8 + 32:.1f} °F)"]
 
 
 def plan_is_current(store: CellStore) -> str | None:

@@ -21,18 +21,9 @@ OPTIMAL = "Optimal"
 INFEASIBLE = "Infeasible"
 
 SOLVERS = ("cbc", "highs")
-
-# The one --solver list of every command (optimize, report, mpc, backtest, run) and its help.
-SOLVER_CHOICES = ("auto", "cbc", "highs", "highs-warm")
-SOLVER_HELP = ("auto (default): optimize/report use CBC, mpc/backtest warm-started HiGHS for LPs, run HiGHS "
-               "for LPs, and all of them CBC for part-load MILPs; cbc: PuLP's CBC; highs: HiGHS, the model "
-               "rebuilt every solve; highs-warm: HiGHS warm-started from hour to hour (mpc/backtest; elsewhere "
-               "the same as highs)")
-
-
-def one_shot_solver(choice: str) -> str:
-    """The back-end of one solve (optimize, report) for a --solver choice of SOLVER_CHOICES."""
-    return {"auto": "cbc", "highs-warm": "highs"}.get(choice, choice)
+# The --solver choices of every command (optimize, report, mpc, backtest, run): "auto" is HiGHS for
+# an LP and CBC for a part-load MILP (mpc/backtest: HiGHS warm-started from hour to hour).
+SOLVER_CHOICES = ("auto",) + SOLVERS
 
 
 @dataclass

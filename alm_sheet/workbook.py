@@ -79,24 +79,10 @@ class OpenpyxlStore:
 
     def name_ref(self, name):
         defn = self.wb.defined_names.get(name)
-        ref = None if defn is None else defn.attr_text
-        # A name scoped to one sheet wins over the workbook's inside that sheet's formulas: refuse
-        # the ambiguity instead of silently reading the workbook-level cell.
-        for ws in self.wb.worksheets:
-            local = ws.defined_names.get(name)
-            if local is not None and ref is not None and local.attr_text != ref:
-                raise InputError(f"defined name '{name}' exists twice: for the workbook ({ref}) and for sheet "
-                                 f"{ws.title} only ({local.attr_text}); delete one of them (Name Manager)",
-                                 where=self.label)
-        return ref
+        return None if defn is None else defn.attr_text
 
     def has_sheet(self, sheet):
         return sheet in self.wb.sheetnames
-
-    def merged_range(self, sheet, letter, row):
-        """'B8:B9' when the cell is part of merged cells, else None (asked only for messages)."""
-        coord = f"{letter}{row}"
-        return next((r.coord for r in self.wb[sheet].merged_cells.ranges if coord in r), None)
 
     def last_used_row(self, sheet):
         return self.wb[sheet].max_row

@@ -45,8 +45,10 @@ def optimize_store(store, solver: str = "cbc", now: Optional[dt.datetime] = None
     draw = getattr(store, "draw_charts", None)
     if draw is not None:
         draw(plan.n_hours)
+    # No terminal behind a button: what the command line prints as warnings goes into the status.
+    warned = "".join(f"; warning: {w}" for w in getattr(plan, "warnings", ()))
     return (f"optimized {plan.n_hours} h: elastic ${plan.cost_elastic:,.2f}, inelastic ${plan.cost_inelastic:,.2f}, "
-            f"savings {plan.savings_pct:.2f} %, discomfort {plan.discomfort_f_h:.3f} °F·h")
+            f"savings {plan.savings_pct:.2f} %, discomfort {plan.discomfort_f_h:.3f} °F·h" + warned)
 
 
 def _iso_of(location: str) -> str:
@@ -184,16 +186,8 @@ def press(action: str, store, alert: Optional[Callable[[str], None]] = None, **k
 def press_code(action: str, store, alert: Optional[Callable[[str], None]] = None, **kwargs):
     """:func:`press` with the exit code the command line would give: (0 or the error's
     ``exit_code``, e.g. 2 bad input, 5 price source or board link; message)."""
-    import warnings
-
-    from .errors import InputWarning
-
     try:
-        with warnings.catch_warnings(record=True) as said:
-            warnings.simplefilter("always", InputWarning)
-            message, code = ACTIONS[action](store, **kwargs), 0
-        # No terminal behind a button: input warnings go into the status line.
-        message += "".join(f"; warning: {w.message}" for w in said if issubclass(w.category, InputWarning))
+        message, code = ACTIONS[action](store, **kwargs), 0
     except AlmSheetError as exc:
         message, code = f"error: {exc}", exc.exit_code
     except Exception as exc:  # noqa: BLE001 - a button must report, not crash the host application

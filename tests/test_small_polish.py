@@ -1,7 +1,8 @@
-"""The small items of issue #14: the time zone of an imported price file, location suggestions,
-help texts, one solver list, the `new` file types, messages for merged cells, a comfort value in
-the wrong column, Excel date serials, a sheet-scoped duplicate name, °C-looking temperatures, the
-board's lockout, board-sim's supervision of its board process and `run`'s lock file."""
+"""The small items of issue #14 beyond what tests/test_polish_small.py covers: the time zone of an
+imported price file across DST, location suggestions for every ISO (fetch and run), every option's
+help and default, one solver list, a comfort value in the wrong column, an Excel date serial among
+date-times, °C-looking indoor temperatures (command line and button), the board's lockout,
+board-sim's supervision of its board process and `run`'s lock file."""
 
 import argparse
 import datetime as dt
@@ -36,17 +37,6 @@ def write_tidy(path, first, offset, location, n=24, price=30.0):
         lines.append(f"{t:%Y-%m-%dT%H:%M:%S}{offset},60,DA,{location},{price + k:.2f},test")
     path.write_text("\n".join(lines) + "\n")
     return path
-
-
-def test_fetch_file_with_caiso_offsets_sets_the_timezone(tmp_path, run_cli):
-    book = new_book(run_cli, tmp_path / "ca.xlsx")
-    assert read_named_values(book, "timezone") == ["America/Chicago"]
-    csv = write_tidy(tmp_path / "sp15.csv", dt.datetime(2023, 8, 15), "-07:00", "TH_SP15_GEN-APND")
-    code, _, err = run_cli("fetch", "--file", csv, "--into", book, "--market", "da")
-    assert code == 0, err
-    assert read_named_values(book, "timezone") == ["America/Los_Angeles"]
-    assert "America/Los_Angeles" in err and "America/Chicago" in err  # said, not silent
-    assert read_named_values(book, "hour_start")[0] == dt.datetime(2023, 8, 15, 0, 0)
 
 
 def test_fetch_file_in_the_workbooks_zone_keeps_it_quietly(tmp_path, run_cli):
@@ -161,36 +151,10 @@ def test_solver_choices_are_one_list():
                 choices[" ".join(path)] = tuple(action.choices)
     assert {"optimize", "report", "mpc", "backtest", "run"} <= set(choices)
     assert len(set(choices.values())) == 1, choices
-
-
-@pytest.mark.parametrize("solver", ["auto", "highs-warm"])
-def test_optimize_takes_every_solver_name(solver, tmp_path, run_cli):
-    book = new_book(run_cli, tmp_path / "s.xlsx")
-    code, out, err = run_cli("optimize", book, "--solver", solver)
-    assert code == 0, err
-    assert read_named_values(book, "solver_status") == ["Optimal"]
-
-
-# ---------------------------------------------------------------- new: the file types it writes
-
-def test_new_with_a_wrong_ending_names_every_type(tmp_path, run_cli):
-    code, _, err = run_cli("new", tmp_path / "day.csv")
-    assert code == 2
-    assert ".xlsx" in err and ".xlsm" in err and ".ods" in err
-    assert not (tmp_path / "day.csv").exists()
+    assert set(next(iter(choices.values()))) == {"auto", "cbc", "highs"}
 
 
 # ---------------------------------------------------------------- messages naming cells
-
-def test_merged_input_cells_are_named_as_such(tmp_path, run_cli):
-    book = new_book(run_cli, tmp_path / "m.xlsx")
-    wb = openpyxl.load_workbook(book)
-    wb["Inputs"].merge_cells("B8:B9")
-    wb.save(book)
-    code, _, err = run_cli("optimize", book)
-    assert code == 2 and err.count("\n") == 1
-    assert "B9" in err and "merged" in err and "B8:B9" in err and "B8" in err.replace("B8:B9", "")
-
 
 def test_comfort_max_typed_in_the_min_column_names_that_cell(tmp_path, run_cli):
     # A maximum typed one column too far left: Hourly E9 (comfort_min_hourly_f) holds 78, above the
@@ -203,69 +167,32 @@ def test_comfort_max_typed_in_the_min_column_names_that_cell(tmp_path, run_cli):
     assert code == 2 and "Hourly!E9" in err and "78" in err
 
 
-def test_comfort_min_typed_in_the_max_column_names_that_cell(tmp_path, run_cli):
-    # 68 meant as a minimum, typed into Hourly F9 (comfort_max_hourly_f): below the minimum 70. Today's
-    # message names E9, a cell the user never touched.
-    book = new_book(run_cli, tmp_path / "c.xlsx")
-    wb = openpyxl.load_workbook(book)
-    wb["Hourly"]["F9"] = 68
-    wb.save(book)
-    code, _, err = run_cli("optimize", book)
-    assert code == 2 and err.count("\n") == 1
-    assert "Hourly!F9" in err and "68" in err and "Hourly!E9" not in err
-
-
-def test_excel_date_serials_in_the_hour_column_get_a_hint(tmp_path, run_cli):
+def test_an_excel_date_serial_among_date_times_gets_a_hint(tmp_path, run_cli):
     book = new_book(run_cli, tmp_path / "serial.xlsx")
     wb = openpyxl.load_workbook(book)
-    ws = wb["Hourly"]
-    for k in range(24):
-        cell = ws.cell(row=4 + k, column=1)
-        cell.value = 45153 + k / 24  # 2023-08-15 00:00 + k h as Excel stores it
-        cell.number_format = "General"
+    cell = wb["Hourly"]["A10"]
+    cell.value, cell.number_format = 45153.25, "General"  # 2023-08-15 06:00 typed over a date
     wb.save(book)
     code, _, err = run_cli("optimize", book)
     assert code == 2 and err.count("\n") == 1
-    assert "Excel date serial" in err and "2023-08-15" in err and "yyyy-mm-dd hh:mm" in err
-
-
-def test_a_sheet_scoped_duplicate_of_a_workbook_name_is_refused(tmp_path, run_cli):
-    from openpyxl.workbook.defined_name import DefinedName
-
-    book = new_book(run_cli, tmp_path / "dup.xlsx")
-    wb = openpyxl.load_workbook(book)
-    wb["Inputs"]["C7"] = 5
-    wb["Inputs"].defined_names["p_max_kw"] = DefinedName("p_max_kw", attr_text="Inputs!$C$7")
-    wb.save(book)
-    before = book.read_bytes()
-    code, _, err = run_cli("optimize", book)
-    assert code == 2 and err.count("\n") == 1
-    assert "p_max_kw" in err and "Inputs!$C$7" in err and "Inputs!$B$7" in err
-    assert book.read_bytes() == before
+    assert "Hourly!A10" in err and "Excel date serial" in err and "2023-08-15 06:00" in err
+    assert "yyyy-mm-dd hh:mm" in err
 
 
 # ---------------------------------------------------------------- °C-looking temperatures
-
-def test_outdoor_temperatures_in_celsius_are_warned_about(tmp_path, run_cli):
-    book = new_book(run_cli, tmp_path / "c.xlsx")
-    wb = openpyxl.load_workbook(book)
-    ws = wb["Hourly"]
-    for k in range(24):
-        ws.cell(row=4 + k, column=4).value = 26 + 10 * (k >= 10 and k <= 18)  # 26..36 °C
-    wb.save(book)
-    code, out, err = run_cli("optimize", book)
-    assert code == 0, err
-    assert "warning" in err and "°C" in err and "t_out_f" in err
-
 
 def test_comfort_limits_in_celsius_are_warned_about(tmp_path, run_cli):
     book = new_book(run_cli, tmp_path / "c.xlsx")
     wb = openpyxl.load_workbook(book)
     ws = wb["Inputs"]
     ws["B13"], ws["B14"] = 21, 24  # comfort_min_f, comfort_max_f as °C
+    wb["Hourly"]["F9"] = 25  # and one per-hour maximum
     wb.save(book)
     code, out, err = run_cli("optimize", book)
-    assert "warning" in err and "°C" in err and "comfort_min_f" in err
+    assert code == 0, err
+    line = next(x for x in err.splitlines() if x.startswith("alm-sheet: warning:") and "indoor" in x)
+    assert "Inputs!B13 (comfort_min_f) = 21" in line and "Inputs!B14 (comfort_max_f) = 24" in line
+    assert "°C" in line and "69.8 °F" in line
 
 
 def test_a_button_shows_the_warning_in_its_status(tmp_path, run_cli):

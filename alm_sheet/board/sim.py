@@ -139,30 +139,12 @@ class VirtualBoard:
         self.stop()
 
 
-def _die_with_parent():
-    """A ``preexec_fn`` (Linux): the child gets SIGTERM when its parent dies, even by SIGKILL, so
-    an orphaned board never keeps its pty alive. Elsewhere: None (no such call)."""
-    if not sys.platform.startswith("linux"):
-        return None
-    import ctypes
-
-    prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up before the fork
-    parent = os.getpid()
-    pr_set_pdeathsig = 1
-
-    def preexec():
-        prctl(pr_set_pdeathsig, int(signal.SIGTERM))
-        if os.getppid() != parent:  # the parent died before the call above
-            os._exit(1)
-    return preexec
-
-
 def run_foreground(code=None, speed=None, eeprom=None) -> int:
     """``alm-sheet board-sim``: run the virtual board, its output on our stdout, until Ctrl-C.
 
     The board and this process live and die together: SIGTERM or Ctrl-C here stops the board,
-    the board dies with us (SIGKILL included), and a board killed by a signal ends this command
-    with a one-line error (exit 5)."""
+    the board dies with us (SIGKILL included, :func:`_die_with_parent`), and a board killed by a
+    signal ends this command with a one-line error (exit 5)."""
     args = board_args(code, speed, eeprom)
     sys.stdout.flush()
     proc = subprocess.Popen(args, preexec_fn=_die_with_parent())
@@ -189,3 +171,22 @@ def run_foreground(code=None, speed=None, eeprom=None) -> int:
         raise BoardError(f"the virtual board (pid {proc.pid}) was killed by {signal.Signals(-rc).name}; "
                          "its port is gone")
     return rc
+
+
+def _die_with_parent():
+    """A ``preexec_fn`` (Linux): the child gets SIGTERM when its parent dies, even by SIGKILL, so
+    an orphaned board never keeps its pty alive. Elsewhere: None (no such call). Only for a
+    process without other threads (``board-sim``): preexec_fn is not safe beside threads."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import ctypes
+
+    prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up before the fork
+    parent = os.getpid()
+    pr_set_pdeathsig = 1
+
+    def preexec():
+        prctl(pr_set_pdeathsig, int(signal.SIGTERM))
+        if os.getppid() != parent:  # the parent died before the call above
+            os._exit(1)
+    return preexec

@@ -284,16 +284,15 @@ def register(subparsers):
     _link_options(q, login=False)
     q.set_defaults(func=cmd_status)
     q = sub.add_parser("mode", help="switch between default (AC thermostat) and optimized")
-    q.add_argument("mode", choices=["default", "optimized"],
-                   help="default: the AC's own thermostat; optimized: the loaded schedule")
+    q.add_argument("mode", choices=["default", "optimized"])
     _link_options(q)
     q.set_defaults(func=cmd_mode)
     q = sub.add_parser("set-code", help="change the activation code stored in the board's EEPROM")
-    q.add_argument("new_code", metavar="NEW_CODE", help="the new activation code, 0..65535")
+    q.add_argument("new_code", metavar="NEW_CODE")
     _link_options(q)
     q.set_defaults(func=cmd_set_code)
     q = sub.add_parser("set-level", help="drive the AC at one level (0..20) for the current hour")
-    q.add_argument("level", type=int, metavar="LEVEL", help="power level 0..20 (20 = Pmax)")
+    q.add_argument("level", type=int, metavar="LEVEL")
     _link_options(q)
     q.set_defaults(func=cmd_set_level)
 
@@ -301,10 +300,7 @@ def register(subparsers):
     p.set_defaults(func=cmd_ports)
 
     p = subparsers.add_parser("board-sim", help="run the virtual board on a pseudo-terminal")
-    p.add_argument("--code", type=int,
-                   help="activation code to program into its EEPROM (default: the one the EEPROM holds, "
-                        "1234 when new)")
-    p.add_argument("--speed", type=float,
-                   help="clock speed-up, e.g. 3600 = one board hour per second (default 1: real time)")
+    p.add_argument("--code", type=int, help="activation code to program into its EEPROM")
+    p.add_argument("--speed", type=float, help="clock speed-up, e.g. 3600 = one board hour per second")
     p.add_argument("--eeprom", help="file that keeps the EEPROM between runs")
     p.set_defaults(func=cmd_board_sim)

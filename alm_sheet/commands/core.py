@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InfeasibleError, InputError
-from ..solvers import SOLVER_CHOICES, SOLVER_HELP, one_shot_solver
+from ..solvers import SOLVERS
 
 
 def register(subparsers):
@@ -21,7 +21,7 @@ def register(subparsers):
     p.add_argument("-o", "--output", help="write the result to this file instead of into the input (one input)")
     p.add_argument("--out-dir", help="write each result into this folder (same file names)")
     p.add_argument("--jobs", type=int, default=None, help="parallel workers for many workbooks (default: cores)")
-    p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto", help=SOLVER_HELP)
+    p.add_argument("--solver", choices=SOLVERS, default="cbc", help="LP/MILP solver (default: PuLP's CBC)")
     p.add_argument("--summary-csv", help="also write the batch summary table as CSV")
     p.set_defaults(func=cmd_optimize)
 
@@ -29,18 +29,14 @@ def register(subparsers):
     p.add_argument("path", help="the workbook")
     p.add_argument("-o", "--output", help="report file (.png or .pdf); default: next to the workbook")
     p.add_argument("--format", choices=("png", "pdf"), help="report format (default: from -o, else png)")
-    p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto", help=SOLVER_HELP)
+    p.add_argument("--solver", choices=SOLVERS, default="cbc")
     p.set_defaults(func=cmd_report)
 
 
 def cmd_new(args):
     from ..workbook import new_workbook
 
-    suffix = Path(args.path).suffix.lower()
-    if not args.xlsm and suffix not in (".xlsx", ".xlsm", ".ods"):
-        raise InputError("a new workbook is .xlsx, .xlsm (Excel buttons) or .ods (Calc buttons); give a name "
-                         "ending in one of them", where=args.path)
-    if args.xlsm or suffix == ".xlsm":
+    if args.xlsm or args.path.lower().endswith(".xlsm"):
         from ..xlsm import write_xlsm
 
         write_xlsm(args.path, overwrite=args.force)
@@ -113,7 +109,6 @@ def cmd_optimize(args):
     from ..batch import format_summary, optimize_one, run_batch, write_summary_csv
 
     targets = _targets(args)
-    args.solver = one_shot_solver(args.solver)
     if len(targets) == 1 and not args.summary_csv:
         row = optimize_one(targets[0][0], targets[0][1], args.solver)
         if row.exit_code:
@@ -147,7 +142,7 @@ def cmd_report(args):
     check_output(target, inputs=[source], suffixes=(f".{fmt}",), what="report")
     settings, hourly, info = read_workbook(source)
     try:
-        plan = make_plan(settings, hourly, one_shot_solver(args.solver))
+        plan = make_plan(settings, hourly, args.solver)
     except InfeasibleError as exc:
         raise InfeasibleError(f"{source}: {exc}") from None
     title = f"alm-sheet report: {source.name}" + (f" ({info['location']})" if info.get("location") else "")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..mpc import HORIZON_MODES, RT_GAP_FILLS, MpcOptions
-from ..solvers import SOLVER_CHOICES, SOLVER_HELP
+from ..solvers import SOLVER_CHOICES
 
 
 def _publish_hour(text):
@@ -33,12 +33,14 @@ def _loop_options(p):
     p.add_argument("--plant-heat-gain-f", type=float, metavar="G",
                    help="true heat gain g of the room, °F, one constant (default: the model's, per hour if the "
                         "workbook has a heat_gain_hourly_f column)")
-    p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto", help=SOLVER_HELP)
-    p.add_argument("--max-gap", type=int, default=3, help="longest RT gap (hours) filled by interpolation (default 3)")
+    p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto",
+                   help="auto (default): warm-started HiGHS for LPs, PuLP/CBC for part-load MILPs; "
+                        "cbc / highs: rebuild the model every hour")
+    p.add_argument("--max-gap", type=int, default=3, help="longest RT gap (hours) filled by interpolation")
     p.add_argument("--hindsight-time-limit", type=float, default=30.0, metavar="S",
                    help="time limit of the part-load (MILP) hindsight optimum over the whole table (default 30 s)")
     p.add_argument("--rt-gap-fill", choices=RT_GAP_FILLS, default="interpolate",
-                   help="longer RT gaps: error (interpolate, the default) or the DA price (da)")
+                   help="longer RT gaps: error (interpolate) or the DA price (da)")
 
 
 def _options(args):

@@ -39,8 +39,7 @@ def register(subparsers):
     p.add_argument("--offline", action="store_true", help="use the cache only")
     p.add_argument("--refresh", action="store_true", help="ignore the cache and download again")
     p.add_argument("--tz", help="two-column file: time zone of times without UTC offset "
-                                 "(default with --into: the workbook's Inputs timezone); with --file --into, "
-                                 "the Inputs timezone becomes the zone the file's UTC offsets fit (--tz first)")
+                                 "(default with --into: the workbook's Inputs timezone)")
     p.add_argument("--reuse-by-hour", action="store_true",
                    help="--into: for fetched hours not in the table, copy the outdoor temperature "
                         "and comfort limits of the same clock hour instead of clearing them")
@@ -74,7 +73,7 @@ def fetch_command(args):
     elif args.output:
         check_output(args.output, inputs=[args.file] if args.file else (), suffixes=(".csv",),
                      what="CSV (-o)")
-    start, zone_note = None, ""
+    start = None
     if args.date:
         try:
             start = dt.date.fromisoformat(args.date)
@@ -110,15 +109,6 @@ def fetch_command(args):
         tz = table.interval_start[0].tzinfo if len(table) else UTC
         timezone = None
         origin = f"for {location} from {args.file}" if location else f"from {args.file}"
-        if args.into and len(table):
-            # The hours are written as local wall-clock times: the Inputs timezone must be theirs.
-            try:
-                current = workbook_timezone(args.into)
-            except InputError:
-                if not args.tz:
-                    raise
-                current = None  # an unknown name in the cell: --tz replaces it
-            tz, timezone, zone_note = data_zone(table.interval_start, current, location, args.tz)
     hourly = table.to_hourly()
     if args.into:
         try:
@@ -135,7 +125,7 @@ def fetch_command(args):
         hours = columns["hour_start"]
         say(f"wrote {len(hours)} h ({hours[0]:%Y-%m-%d %H:%M} to {hours[-1]:%Y-%m-%d %H:%M}) of "
             f"{'/'.join(markets)} prices {origin} into {args.into}")
-        for note in ([zone_note] if not args.iso and zone_note else []) + report.notes:
+        for note in report.notes:
             say(f"note: {note}")
         return 0
     result = table if args.native else hourly
@@ -172,40 +162,6 @@ def workbook_timezone(path):
         raise InputError(f"time zone {value!r} is not known (use an IANA name like America/Chicago, or give --tz)",
                          where=f"{path}: {ref.replace('$', '')} (timezone)") from None
     return str(value).strip()
-
-
-def data_zone(instants, current, location="", preferred=None):
-    """(tzinfo, IANA name to write or None, note) for price rows whose aware ``instants`` carry
-    their own UTC offsets, going into a workbook whose Inputs timezone is ``current``.
-
-    The first zone whose offsets agree with every row wins: ``preferred`` (``--tz``), ``current``,
-    the zone of the ISO listing ``location``, the other ISOs' zones; then ``Etc/GMT±N`` for one
-    constant whole-hour offset. The name is None (nothing to change) when it is ``current``; the
-    note says what changed, or that no zone fits (the hours keep the first row's offset).
-    """
-    from zoneinfo import ZoneInfo
-
-    from ..prices.fetch import SOURCES, source_module
-
-    isos = [source_module(iso) for iso in SOURCES]
-    candidates = [preferred, current] + [m.TIMEZONE.key for m in isos if location in m.LOCATIONS] \
-        + [m.TIMEZONE.key for m in isos]
-    offsets = sorted({t.utcoffset() for t in instants})
-    if len(offsets) == 1 and offsets[0] % dt.timedelta(hours=1) == dt.timedelta(0):
-        hours = int(offsets[0] / dt.timedelta(hours=1))
-        candidates.append("Etc/GMT" if hours == 0 else f"Etc/GMT{-hours:+d}")  # POSIX sign: GMT+7 is UTC-7
-    shown = ", ".join(f"UTC{'-' if o < dt.timedelta(0) else '+'}{abs(o) // dt.timedelta(hours=1):02d}:"
-                      f"{abs(o) % dt.timedelta(hours=1) // dt.timedelta(minutes=1):02d}" for o in offsets)
-    for name in dict.fromkeys(c for c in candidates if c):
-        zone = ZoneInfo(name)
-        if all(t.astimezone(zone).utcoffset() == t.utcoffset() for t in instants):
-            if name == current:
-                return zone, None, ""
-            was = f"it was {current}" if current else "it had no known zone"
-            return zone, name, f"the Inputs timezone is now {name} (the file's hours are at {shown}); {was}"
-    return instants[0].tzinfo, None, (f"the file's hours ({shown}) fit no time zone alm-sheet knows; they "
-                                      f"are written at {shown.split(', ')[0]} and the Inputs timezone stays "
-                                      f"{current or 'empty'}: check it (or name the zone with --tz)")
 
 
 def fill_workbook(path, columns, location, timezone, reuse_by_hour):

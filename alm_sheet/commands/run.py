@@ -10,7 +10,7 @@ import threading
 from pathlib import Path
 
 from ..errors import AlmSheetError, InputError
-from ..solvers import SOLVER_CHOICES, SOLVER_HELP
+from ..solvers import SOLVER_CHOICES
 
 
 
@@ -67,13 +67,14 @@ def register(subparsers):
     p.add_argument("--t-out", type=float, metavar="F", help="constant outdoor temperature, °F")
     p.add_argument("--weather", metavar="FILE.csv", help="tidy weather CSV (timestamp,station,temp_F) as forecast")
     p.add_argument("--station", help="weather station in --weather")
-    p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto", help=SOLVER_HELP)
+    p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto",
+                   help="auto (default): HiGHS for LPs, CBC for part-load MILPs")
     p.add_argument("--offline", action="store_true", help="prices from the cache only (no download)")
     p.add_argument("--backoff", type=_backoff, default=(10.0, 30.0, 90.0), metavar="S,S,...",
                    help="waits (clock seconds) between push attempts when the board does not answer "
                         "(default 10,30,90)")
-    p.add_argument("--board-timeout", type=float, default=0.3, help="seconds to wait for each board reply (default 0.3)")
-    p.add_argument("--board-retries", type=int, default=4, help="resends of a frame without reply (default 4)")
+    p.add_argument("--board-timeout", type=float, default=0.3, help="seconds to wait for each board reply")
+    p.add_argument("--board-retries", type=int, default=4, help="resends of a frame without reply")
     p.set_defaults(func=cmd_run)
 
     p = subparsers.add_parser("run-report", help="write the run log as a workbook with the MPC sheet's charts")
@@ -162,7 +163,7 @@ def _check_location(iso, location):
     names = [name for name, _ in locations(iso)]
     if location in names:
         return
-    close = close_locations(iso, location)
+    close = close_locations(iso, location)  # the same suggestions as fetch --location
     hint = f"did you mean {' or '.join(close)}?" if close else f"e.g. {', '.join(names[:4])}"
     raise InputError(f"{location!r} is not one of the {source_module(iso).LABEL} locations; {hint} "
                      f"(all: 'alm-sheet locations --iso {iso}')", where="--location")
@@ -236,8 +237,7 @@ def cmd_run(args):
         print(line, flush=True)
 
     cfg = RunConfig(settings=settings, prices=prices, outdoor=outdoor, port=args.port,
-                    log_path=log_path, code=_code(args.code), horizon_h=args.horizon,
-                    solver="highs" if args.solver == "highs-warm" else args.solver,
+                    log_path=log_path, code=_code(args.code), horizon_h=args.horizon, solver=args.solver,
                     board_timeout_s=args.board_timeout, board_retries=args.board_retries, backoff_s=args.backoff,
                     say=say, heat_gain_profile_f=None if gain_profile is None else tuple(gain_profile.heat_gain_f))
     stop = threading.Event()

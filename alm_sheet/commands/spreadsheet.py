@@ -66,10 +66,8 @@ def register(subparsers):
 def _headless_options(p):
     p.add_argument("--profile", help="private LibreOffice profile folder ('user'), created if needed "
                                      "(default: a temporary one)")
-    p.add_argument("--soffice", default="soffice",
-                   help="the LibreOffice program to run headless, a name on PATH or a path (default %(default)s)")
-    p.add_argument("--lo-python", default="/usr/bin/python3",
-                   help="LibreOffice's Python (with uno) (default %(default)s)")
+    p.add_argument("--soffice", default="soffice")
+    p.add_argument("--lo-python", default="/usr/bin/python3", help="LibreOffice's Python (with uno)")
 
 
 def cmd_build_xlsm(args):

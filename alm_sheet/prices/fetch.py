@@ -54,8 +54,10 @@ def check_location(iso, location, any_location=False):
                          where="--location")
     if name in mod.LOCATIONS or any_location:
         return name
-    close = close_locations(mod.NAME, name)
+    close = difflib.get_close_matches(name.upper(), list(mod.LOCATIONS), n=3, cutoff=0.6)
+    close = [k for k in mod.LOCATIONS if k.upper() == name.upper()] or close
     hint = f" (did you mean {' or '.join(close)}?)" if close else ""
+    hint = f" (did you mean {' or '.join(better)}?)" if (better := close_locations(mod.NAME, name)) else hint
     raise InputError(f"{mod.LABEL} has no hub or zone {name!r}{hint}: see 'alm-sheet locations "
                      f"--iso {mod.NAME}'; for another real node add --any-location",
                      where="--location")
@@ -69,7 +71,8 @@ def close_locations(iso, name, n=3):
     """Up to ``n`` listed locations of ``iso`` that ``name`` probably means, best first: the same
     name in other case or punctuation (``nyc`` -> ``N.Y.C.``), listed names containing it
     (``SP15`` -> ``TH_SP15_GEN-APND``), names whose description contains it (``Boston`` ->
-    ``.Z.NEMASSBOST``), then spelling neighbours (difflib) of the names and their parts."""
+    ``.Z.NEMASSBOST``), then spelling neighbours (difflib) of the names and their parts
+    (``CAPITAL`` -> ``CAPITL``). Used by ``fetch`` and ``run`` for their "did you mean"."""
     listed = source_module(iso).LOCATIONS
     typed = _squash(name)
     if not typed:
