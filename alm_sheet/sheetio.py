@@ -377,36 +377,6 @@ def plan_store(store: CellStore, solver: str = "cbc", now: dt.datetime | None = 
     return plan
 
 
-# Indoor temperatures in this band are comfortable in °C and impossible in °F.
-CELSIUS_INDOOR = (5.0, 40.0)
-
-
-def indoor_celsius_warnings(store: CellStore, settings: Settings, hourly: HourlyInputs) -> list:
-    """A warning naming the indoor temperatures (comfort limits, set point, T(0), per-hour comfort
-    cells) that look like °C, e.g. comfort_min_f = 21: the model works in °F."""
-    def ref(name, k=0):
-        parsed = parse_ref(store.name_ref(name) or "")
-        return f"{parsed[0]}!{parsed[1]}{parsed[2] + k}" if parsed else name
-
-    def celsius(value):
-        return CELSIUS_INDOOR[0] <= value <= CELSIUS_INDOOR[1]
-
-    found = [(f"{ref(name)} ({name})", getattr(settings, name))
-             for name in ("comfort_min_f", "comfort_max_f", "t_set_f", "t_initial_f")
-             if celsius(getattr(settings, name)) and store.name_ref(name)]
-    for name, column, constant in (("comfort_min_hourly_f", hourly.comfort_min_f, settings.comfort_min_f),
-                                   ("comfort_max_hourly_f", hourly.comfort_max_f, settings.comfort_max_f)):
-        typed = [k for k, v in enumerate(np.asarray(column, dtype=float)) if celsius(v) and v != constant]
-        if typed and store.name_ref(name):
-            found.append((f"{ref(name, typed[0])} ({name})", float(column[typed[0]])))
-    if not found:
-        return []
-    shown = ", ".join(f"{cell} = {value:g}" for cell, value in found[:3])
-    first = found[0][1]
-    return [f"{store.label}: {shown}: indoor temperatures in °C? The model works in °F ({first:g} °C = "
-            f"{first * 1.8 + 32:.1f} °F)"]
-
-
 def plan_is_current(store: CellStore) -> str | None:
     """None when the Results plan was made from the workbook's present inputs, else why not."""
     if store.name_ref("inputs_digest") is None:
@@ -492,3 +462,33 @@ def read_output_column(store: CellStore, name: str) -> list:
         raise InputError(f"has no '{name}' results yet: run 'alm-sheet optimize' on it first", where=store.label)
     sheet, letter, r1, r2 = resolved
     return store.read_column(sheet, letter, r1, r2)
+
+
+# Indoor temperatures in this band are comfortable in °C and impossible in °F.
+CELSIUS_INDOOR = (5.0, 40.0)
+
+
+def indoor_celsius_warnings(store: CellStore, settings: Settings, hourly: HourlyInputs) -> list:
+    """A warning naming the indoor temperatures (comfort limits, set point, T(0), per-hour comfort
+    cells) that look like °C, e.g. comfort_min_f = 21: the model works in °F."""
+    def ref(name, k=0):
+        parsed = parse_ref(store.name_ref(name) or "")
+        return f"{parsed[0]}!{parsed[1]}{parsed[2] + k}" if parsed else name
+
+    def celsius(value):
+        return CELSIUS_INDOOR[0] <= value <= CELSIUS_INDOOR[1]
+
+    found = [(f"{ref(name)} ({name})", getattr(settings, name))
+             for name in ("comfort_min_f", "comfort_max_f", "t_set_f", "t_initial_f")
+             if celsius(getattr(settings, name)) and store.name_ref(name)]
+    for name, column, constant in (("comfort_min_hourly_f", hourly.comfort_min_f, settings.comfort_min_f),
+                                   ("comfort_max_hourly_f", hourly.comfort_max_f, settings.comfort_max_f)):
+        typed = [k for k, v in enumerate(np.asarray(column, dtype=float)) if celsius(v) and v != constant]
+        if typed and store.name_ref(name):
+            found.append((f"{ref(name, typed[0])} ({name})", float(column[typed[0]])))
+    if not found:
+        return []
+    shown = ", ".join(f"{cell} = {value:g}" for cell, value in found[:3])
+    first = found[0][1]
+    return [f"{store.label}: {shown}: indoor temperatures in °C? The model works in °F ({first:g} °C = "
+            f"{first * 1.8 + 32:.1f} °F)"]
