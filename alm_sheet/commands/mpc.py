@@ -40,7 +40,7 @@ def _loop_options(p):
     p.add_argument("--hindsight-time-limit", type=float, default=30.0, metavar="S",
                    help="time limit of the part-load (MILP) hindsight optimum over the whole table (default 30 s)")
     p.add_argument("--rt-gap-fill", choices=RT_GAP_FILLS, default="interpolate",
-                   help="longer RT gaps: error (interpolate, the default) or the DA price (da)")
+                   help="longer RT gaps: error (interpolate) or the DA price (da)")
 
 
 def _options(args):

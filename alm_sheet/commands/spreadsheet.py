@@ -67,7 +67,7 @@ def _headless_options(p):
     p.add_argument("--profile", help="private LibreOffice profile folder ('user'), created if needed "
                                      "(default: a temporary one)")
     p.add_argument("--soffice", default="soffice")
-    p.add_argument("--lo-python", default="/usr/bin/python3", help="LibreOffice's Python, with uno (default %(default)s)")
+    p.add_argument("--lo-python", default="/usr/bin/python3", help="LibreOffice's Python (with uno)")
 
 
 def cmd_build_xlsm(args):
