@@ -199,6 +199,16 @@ def _hour_value(store, value, sheet, letter, row):
                      _cell(store, sheet, letter, row, "hour_start"))
 
 
+def _serial_hint(value):
+    """': 45153.25 looks like an Excel date serial (2023-08-15 06:00) ...' for a number from 20000 to
+    80000 (1954 to 2119 as a date: no table counts hours that far), else ''."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 20000 <= value < 80000:
+        return ""
+    when = dt.datetime(1899, 12, 30) + dt.timedelta(days=float(value), seconds=30)  # rounded to the minute
+    return (f": {value:.10g} looks like an Excel date serial ({when:%Y-%m-%d %H:%M}); format the cell as a "
+            f"date-time (yyyy-mm-dd hh:mm)")
+
+
 def check_hour_steps(store, hours, sheet, letter, first_row, timezone):
     """Hours must follow each other by one hour (one clock hour in real time across DST)."""
     if not hours:
@@ -220,7 +230,8 @@ def check_hour_steps(store, hours, sheet, letter, first_row, timezone):
         previous_utc = None
         for k, h in enumerate(hours):
             if not isinstance(h, dt.datetime):
-                raise InputError("mixes date-times and hour numbers", _cell(store, sheet, letter, first_row + k))
+                raise InputError("mixes date-times and hour numbers" + _serial_hint(h),
+                                 _cell(store, sheet, letter, first_row + k))
             # A repeated wall-clock hour (DST fall-back) is the second occurrence: fold=1.
             fold = 1 if k and h == hours[k - 1] else 0
             aware = h.replace(tzinfo=zone, fold=fold)
@@ -410,6 +421,7 @@ def plan_store(store: CellStore, solver: str = "cbc", now: dt.datetime | None = 
     plan.warnings = input_warnings(store, hourly)
     stamp = (now or dt.datetime.now()).strftime("%Y-%m-%d %H:%M:%S")
     write_plan(store, plan, hourly, stamp, digest=inputs_digest(settings, hourly))
+    plan.warnings = list(getattr(plan, "warnings", ())) + indoor_celsius_warnings(store, settings, hourly)
     return plan
 
 
@@ -528,3 +540,33 @@ def read_output_column(store: CellStore, name: str) -> list:
         raise InputError(f"has no '{name}' results yet: run 'alm-sheet optimize' on it first", where=store.label)
     sheet, letter, r1, r2 = resolved
     return store.read_column(sheet, letter, r1, r2)
+
+
+# Indoor temperatures in this band are comfortable in °C and impossible in °F.
+CELSIUS_INDOOR = (5.0, 40.0)
+
+
+def indoor_celsius_warnings(store: CellStore, settings: Settings, hourly: HourlyInputs) -> list:
+    """A warning naming the indoor temperatures (comfort limits, set point, T(0), per-hour comfort
+    cells) that look like °C, e.g. comfort_min_f = 21: the model works in °F."""
+    def ref(name, k=0):
+        parsed = parse_ref(store.name_ref(name) or "")
+        return f"{parsed[0]}!{parsed[1]}{parsed[2] + k}" if parsed else name
+
+    def celsius(value):
+        return CELSIUS_INDOOR[0] <= value <= CELSIUS_INDOOR[1]
+
+    found = [(f"{ref(name)} ({name})", getattr(settings, name))
+             for name in ("comfort_min_f", "comfort_max_f", "t_set_f", "t_initial_f")
+             if celsius(getattr(settings, name)) and store.name_ref(name)]
+    for name, column, constant in (("comfort_min_hourly_f", hourly.comfort_min_f, settings.comfort_min_f),
+                                   ("comfort_max_hourly_f", hourly.comfort_max_f, settings.comfort_max_f)):
+        typed = [k for k, v in enumerate(np.asarray(column, dtype=float)) if celsius(v) and v != constant]
+        if typed and store.name_ref(name):
+            found.append((f"{ref(name, typed[0])} ({name})", float(column[typed[0]])))
+    if not found:
+        return []
+    shown = ", ".join(f"{cell} = {value:g}" for cell, value in found[:3])
+    first = found[0][1]
+    return [f"{store.label}: {shown}: indoor temperatures in °C? The model works in °F ({first:g} °C = "
+            f"{first * 1.8 + 32:.1f} °F)"]

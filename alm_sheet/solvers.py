@@ -21,6 +21,9 @@ OPTIMAL = "Optimal"
 INFEASIBLE = "Infeasible"
 
 SOLVERS = ("cbc", "highs")
+# The --solver choices of every command (optimize, report, mpc, backtest, run): "auto" is HiGHS for
+# an LP and CBC for a part-load MILP (mpc/backtest: HiGHS warm-started from hour to hour).
+SOLVER_CHOICES = ("auto",) + SOLVERS
 
 
 @dataclass

@@ -45,8 +45,10 @@ def optimize_store(store, solver: str = "cbc", now: Optional[dt.datetime] = None
     draw = getattr(store, "draw_charts", None)
     if draw is not None:
         draw(plan.n_hours)
+    # No terminal behind a button: what the command line prints as warnings goes into the status.
+    warned = "".join(f"; warning: {w}" for w in getattr(plan, "warnings", ()))
     return (f"optimized {plan.n_hours} h: elastic ${plan.cost_elastic:,.2f}, inelastic ${plan.cost_inelastic:,.2f}, "
-            f"savings {plan.savings_pct:.2f} %, discomfort {plan.discomfort_f_h:.3f} °F·h")
+            f"savings {plan.savings_pct:.2f} %, discomfort {plan.discomfort_f_h:.3f} °F·h" + warned)
 
 
 def _iso_of(location: str) -> str:

@@ -10,8 +10,8 @@ import threading
 from pathlib import Path
 
 from ..errors import AlmSheetError, InputError
+from ..solvers import SOLVER_CHOICES
 
-SOLVERS = ("auto", "highs", "cbc")
 
 
 def _publish_hour(text):
@@ -67,8 +67,8 @@ def register(subparsers):
     p.add_argument("--t-out", type=float, metavar="F", help="constant outdoor temperature, °F")
     p.add_argument("--weather", metavar="FILE.csv", help="tidy weather CSV (timestamp,station,temp_F) as forecast")
     p.add_argument("--station", help="weather station in --weather")
-    p.add_argument("--solver", choices=SOLVERS, default="auto",
-                   help="auto: HiGHS for LPs, CBC for part-load MILPs")
+    p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto",
+                   help="auto (default): HiGHS for LPs, CBC for part-load MILPs")
     p.add_argument("--offline", action="store_true", help="prices from the cache only (no download)")
     p.add_argument("--backoff", type=_backoff, default=(10.0, 30.0, 90.0), metavar="S,S,...",
                    help="waits (clock seconds) between push attempts when the board does not answer "
@@ -174,13 +174,13 @@ def _stop_on_signals(stop: threading.Event, say, received: list):
 def _check_location(iso, location):
     """A location the ISO does not know would log 'no price' every hour: refuse it now."""
     from ..prices import locations
-    from ..prices.fetch import source_module
+    from ..prices.fetch import close_locations, source_module
 
     names = [name for name, _ in locations(iso)]
     if location in names:
         return
-    same = [n for n in names if n.lower() == str(location).strip().lower()]
-    hint = f"did you mean {same[0]}?" if same else f"e.g. {', '.join(names[:4])}"
+    close = close_locations(iso, location)  # the same suggestions as fetch --location
+    hint = f"did you mean {' or '.join(close)}?" if close else f"e.g. {', '.join(names[:4])}"
     raise InputError(f"{location!r} is not one of the {source_module(iso).LABEL} locations; {hint} "
                      f"(all: 'alm-sheet locations --iso {iso}')", where="--location")
 
