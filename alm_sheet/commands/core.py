@@ -25,6 +25,8 @@ def register(subparsers):
                    help="LP/MILP solver: cbc (PuLP's CBC, default), highs, or auto (HiGHS for LPs, CBC for "
                         "part-load MILPs)")
     p.add_argument("--summary-csv", help="also write the batch summary table as CSV")
+    p.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                   help="run the workbooks on this Dask scheduler's workers (files at the same path on every worker)")
     p.set_defaults(func=cmd_optimize)
 
     p = subparsers.add_parser("report", help="one-page PNG/PDF report of a workbook's plan")
@@ -115,7 +117,7 @@ def cmd_optimize(args):
     from ..batch import format_summary, optimize_one, run_batch, write_summary_csv
 
     targets = _targets(args)
-    if len(targets) == 1 and not args.summary_csv:
+    if len(targets) == 1 and not args.summary_csv and not args.scheduler:
         row = optimize_one(targets[0][0], targets[0][1], args.solver)
         for warning in row.warnings:
             print(f"alm-sheet: warning: {warning}", file=sys.stderr)
@@ -129,7 +131,7 @@ def cmd_optimize(args):
         print(f"{row.file}: elastic {money(row.cost_elastic)}, inelastic {money(row.cost_inelastic)}, "
               f"savings {savings}, discomfort {row.discomfort_f_h:.3f} °F·h -> {row.output}")
         return 0
-    rows, interrupted = run_batch(targets, solver=args.solver, jobs=args.jobs)
+    rows, interrupted = run_batch(targets, solver=args.solver, jobs=args.jobs, scheduler=args.scheduler)
     print(format_summary(rows))
     for row in rows:
         for warning in row.warnings:
