@@ -2,7 +2,9 @@
 # Build the firmware.
 #   bash firmware/build.sh pic    -> build/firmware.hex + .cod (SDCC pic14 + gputils), prints program/RAM use
 #   bash firmware/build.sh host   -> build/host/alm-board-host (the virtual board) and build/host/test_core
-#   bash firmware/build.sh        -> both
+#   bash firmware/build.sh pic-hang -> build/hang/firmware.cod: test build whose loop hangs at level 20
+#                                    (the watchdog test in tests/test_board_gpsim.py)
+#   bash firmware/build.sh        -> host and pic
 # The PIC build needs the toolchain from firmware/toolchain.sh.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -27,11 +29,11 @@ build_pic() {
         echo "build.sh: SDCC pic14 toolchain missing; run: bash firmware/toolchain.sh" >&2
         exit 1
     fi
-    local obj="$out/pic"
+    local obj="$out/${1:-pic}" dest="$out${2:-}"
     rm -rf "$obj"
-    mkdir -p "$obj"
+    mkdir -p "$obj" "$dest"
     local flags=(-mpic14 -p16f877a -c --std-c99 --opt-code-size --no-warn-non-free
-                 -I"$here/.toolchain/sdcc/share/sdcc/include")
+                 -I"$here/.toolchain/sdcc/share/sdcc/include" ${3:-})
     local objs=()
     for src in core/board.c core/crc16.c hal/pic16f877a/sfr.c hal/pic16f877a/main.c; do
         local o="$obj/$(basename "${src%.c}").o"
@@ -39,13 +41,14 @@ build_pic() {
         objs+=("$o")
     done
     gplink -q -m -w -s /usr/share/gputils/lkr/16f877a_g.lkr -o "$obj/firmware.hex" "${objs[@]}" "$lib"
-    cp "$obj/firmware.hex" "$obj/firmware.cod" "$out/"
-    python3 "$here/memuse.py" "$obj/firmware.map" | tee "$out/memuse.txt"
+    cp "$obj/firmware.hex" "$obj/firmware.cod" "$dest/"
+    python3 "$here/memuse.py" "$obj/firmware.map" | tee "$dest/memuse.txt"
 }
 
 case "$what" in
     host) build_host ;;
     pic) build_pic ;;
+    pic-hang) build_pic hang-obj /hang -DALM_TEST_HANG ;;
     all) build_host; build_pic ;;
     *) echo "usage: build.sh [host|pic|all]" >&2; exit 2 ;;
 esac

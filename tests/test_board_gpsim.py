@@ -29,9 +29,30 @@ def cod():
     return path
 
 
-def run_gpsim(tmp_path, cod, steps):
+START_CYCLE = 100_000  # past hal_init/board_init
+BIT_CYCLES = CYCLES_PER_S / 9600
+
+
+def uart_edges(start_cycle, data, stop_bit=1):
+    """(cycle, level) edges of ``data`` sent 8N1 at 9600 baud on an idle-high line from
+    ``start_cycle``; ``stop_bit=0`` sends every byte with a low stop bit (a framing error)."""
+    edges, t = [], float(start_cycle)
+    for b in data:
+        bits = [0] + [(b >> i) & 1 for i in range(8)] + [stop_bit]
+        for bit in bits:
+            edges.append((round(t), bit))
+            t += BIT_CYCLES
+        edges.append((round(t), 1))  # back to idle
+        t += BIT_CYCLES
+    return edges
+
+
+def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=()):
     """steps: list of (frame bytes or None, cycles to run after it). Returns
-    (port snapshots after each step, bytes the firmware wrote to TXREG)."""
+    (port snapshots after each step, bytes the firmware wrote to TXREG).
+    ``rx_edges`` [(cycle, level)]: drive RC7 from this bit-banged waveform instead of
+    the usart module (to inject framing errors); ``watch``: more registers whose
+    writes are logged (returned in ``run_gpsim.writes`` as [(cycle, name, value)])."""
     log = tmp_path / "txreg.log"
     lines = [
         "processor p16f877a",
@@ -40,14 +61,20 @@ def run_gpsim(tmp_path, cod, steps):
         "module load usart U1",
         "node pic_rx",
         "node pic_tx",
-        "attach pic_rx portc7 U1.TXPIN",
         "attach pic_tx portc6 U1.RXPIN",
         "U1.txbaud = 9600",
         "U1.rxbaud = 9600",
-        f"log on {log.resolve()}",
-        "log w _TXREG",
+        "p16f877a.BreakOnReset = false",  # a watchdog reset must not stop the run
     ]
-    cycle = 100_000  # past hal_init/board_init
+    if rx_edges is None:
+        lines.append("attach pic_rx portc7 U1.TXPIN")
+    else:
+        lines += ["stimulus asynchronous_stimulus", "initial_state 1", "start_cycle 0", "{"]
+        lines.append(",\n".join(f"{c}, {v}" for c, v in rx_edges))
+        lines += ["}", "name rxwave", "end", "attach pic_rx portc7 rxwave"]
+    lines += [f"log on {log.resolve()}", "log w _TXREG"]
+    lines += [f"log w {name}" for name in watch]
+    cycle = START_CYCLE
     lines += [f"break c {cycle}", "run"]
     for frame, run_cycles in steps:
         for b in frame or b"":
@@ -67,7 +94,16 @@ def run_gpsim(tmp_path, cod, steps):
     for i in range(0, len(values), 4):
         snaps.append({port: int(v, 16) for port, v in values[i:i + 4]})
     assert len(snaps) == len(steps), out[-1500:]
-    tx = bytes(int(v, 16) for v in re.findall(r"Wrote: 0x([0-9A-Fa-f]+) to _TXREG", log.read_text()))
+    text = log.read_text()
+    tx = bytes(int(v, 16) for v in re.findall(r"Wrote: 0x([0-9A-Fa-f]+) to _TXREG", text))
+    run_gpsim.writes, cycle_now = [], 0
+    for line in text.splitlines():
+        m = re.match(r"0x([0-9A-Fa-f]{8,}) ", line)
+        if m:
+            cycle_now = int(m.group(1), 16)
+        m = re.match(r"\s+Wrote: 0x([0-9A-Fa-f]+) to (\w+)\(", line)
+        if m:
+            run_gpsim.writes.append((cycle_now, m.group(2), int(m.group(1), 16)))
     return snaps, tx
 
 
@@ -120,3 +156,116 @@ def test_wrong_code_refused_on_the_chip(tmp_path, cod):
     st = P.Status.from_payload(got[2][2])
     assert st.mode == "default" and st.default_reason == "power-on" and st.firmware == "1.0"
     assert snaps[1] == {"A": 0, "B": 0, "D": 0, "E": 0}
+
+
+def test_bitbanged_frame_is_answered(tmp_path, cod):
+    """The bit-banged waveform (used below for framing errors) is a valid 9600-baud line."""
+    edges = uart_edges(START_CYCLE + 1000, P.encode_frame(9, P.CMD_STATUS))
+    _, tx = run_gpsim(tmp_path, cod, [(None, 300_000)], rx_edges=edges)
+    assert [(s, k) for s, k, _ in replies(tx)] == [(9, P.CMD_STATUS | P.REPLY_ACK)]
+
+
+def test_framing_error_does_not_stop_the_receiver(tmp_path, cod):
+    """A byte with a low stop bit (noise, a break, a USB adapter powering up) sets FERR;
+    RCIF clears only when RCREG is read. The next frame must be answered and the
+    error counted once (SDCC dropped the RCREG read of the FERR branch)."""
+    t = START_CYCLE + 1000
+    edges = uart_edges(t, b"\x00", stop_bit=0)  # a framing error
+    t = edges[-1][0] + 20_000
+    edges += uart_edges(t, P.encode_frame(9, P.CMD_STATUS))
+    t = edges[-1][0] + 200_000
+    edges += uart_edges(t, P.encode_frame(10, P.CMD_STATUS))
+    _, tx = run_gpsim(tmp_path, cod, [(None, 600_000)], rx_edges=edges)
+    got = replies(tx)
+    assert [(s, k) for s, k, _ in got] == [(9, P.CMD_STATUS | P.REPLY_ACK), (10, P.CMD_STATUS | P.REPLY_ACK)]
+    st = P.Status.from_payload(got[1][2])
+    assert st.link_errors == 1 and st.last_error == P.REASONS[P.ERR_FRAMING]
+
+
+def test_overrun_resets_the_parser_and_the_next_frame_is_answered(tmp_path, cod):
+    """A second frame sent while the board transmits its 27-byte STATUS reply overflows the
+    2-byte FIFO (OERR). The receiver is restarted, the stale FIFO bytes and the half frame
+    are dropped, and a frame sent right after the reply is answered."""
+    fr = P.encode_frame
+    steps = [
+        (fr(1, P.CMD_STATUS) + fr(2, P.CMD_STATUS), 200_000),  # 2 arrives during the reply to 1
+        (fr(3, P.CMD_STATUS), 250_000),
+    ]
+    _, tx = run_gpsim(tmp_path, cod, steps)
+    got = replies(tx)
+    assert [(s, k) for s, k, _ in got] == [(1, P.CMD_STATUS | P.REPLY_ACK), (3, P.CMD_STATUS | P.REPLY_ACK)]
+    st = P.Status.from_payload(got[1][2])
+    assert st.link_errors == 1 and st.last_error == P.REASONS[P.ERR_OVERRUN]
+
+
+def ram_address(name):
+    """Address of a (static) C variable from gplink's map of the PIC build."""
+    text = (FIRMWARE / "build" / "pic" / "firmware.map").read_text()
+    return int(re.search(rf"^\s*_{name}\s+0x([0-9a-f]+)\s+data", text, re.M).group(1), 16)
+
+
+def second_writes(writes, addr):
+    """Cycles at which the board's seconds counter was written (= board seconds)."""
+    reg = f"REG{addr:03X}"
+    return [c for c, name, _ in writes if name == reg]
+
+
+def test_timer_period_gives_exact_10_ms_ticks(tmp_path, cod):
+    """Timer1 + CCP1 special event trigger: on silicon Timer1 is cleared on the count after
+    the match, so a tick is CCPR1 + 1 counts. CCPR1 = 6250 gave 6251 counts (160 ppm slow,
+    14 s a day); 6249 gives 6250 * 8 * 200 ns = 10.000 ms. gpsim 0.31 models the period as
+    CCPR1 counts, so in gpsim each board second must be exactly 100 * 8 * CCPR1 cycles:
+    one board tick per timer period, none lost, none extra."""
+    addr = ram_address("clock_s")
+    run_gpsim(tmp_path, cod, [(None, int(4.2 * CYCLES_PER_S))], watch=[f"0x{addr:x}", "_CCPR1H", "_CCPR1L"])
+    regs = {name: v for _, name, v in run_gpsim.writes if name in ("_CCPR1H", "_CCPR1L")}
+    ccpr1 = (regs["_CCPR1H"] << 8) | regs["_CCPR1L"]
+    assert ccpr1 + 1 == CYCLES_PER_S // 8 // 100  # silicon: 6250 counts = 10 ms
+    ticks = second_writes(run_gpsim.writes, addr)[1:]  # [0] is board_init's clear
+    assert len(ticks) == 4
+    per_second = [b - a for a, b in zip(ticks, ticks[1:])]
+    assert all(abs(d - 100 * 8 * ccpr1) <= 100 for d in per_second), per_second
+
+
+def test_clock_keeps_time_while_answering_status_polls(tmp_path, cod):
+    """Blocking transmits used to swallow the 10 ms ticks (each 27-byte STATUS reply
+    is 28 ms on the wire). 100 polls in 4 s: the board clock still counts 4 s."""
+    addr = ram_address("clock_s")
+    steps = [(P.encode_frame(k, P.CMD_STATUS), 200_000) for k in range(100)]
+    steps.append((None, int(0.3 * CYCLES_PER_S)))
+    _, tx = run_gpsim(tmp_path, cod, steps, watch=[f"0x{addr:x}"])
+    assert len(replies(tx)) == 100
+    ticks = second_writes(run_gpsim.writes, addr)[1:]
+    total_s = (100 * 200_000 + int(0.3 * CYCLES_PER_S)) / CYCLES_PER_S
+    assert len(ticks) == int(total_s + (START_CYCLE / CYCLES_PER_S))  # one write per board second
+    # every second lands within one reply (28 ms) of its exact cycle
+    assert all(abs((c - ticks[0]) - k * CYCLES_PER_S) < 150_000 for k, c in enumerate(ticks))
+
+
+@pytest.fixture(scope="module")
+def hang_cod():
+    build = subprocess.run(["bash", str(FIRMWARE / "build.sh"), "pic-hang"], capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr + build.stdout
+    return FIRMWARE / "build" / "hang" / "firmware.cod"
+
+
+def test_watchdog_resets_a_hung_loop_into_the_fail_safe(tmp_path, hang_cod):
+    """Test build: its loop hangs for good once level 20 is output. The watchdog
+    (config word WDTE = 1, 1:128 prescaler, ~2.3 s) resets the part: relay released,
+    LEDs dark, and STATUS says why."""
+    fr = P.encode_frame
+    code = bytes([FACTORY_CODE >> 8, FACTORY_CODE & 0xFF])
+    steps = [
+        (fr(1, P.CMD_LOGIN, code), 200_000),
+        (fr(2, P.CMD_SET_LEVEL, bytes([20])), 200_000),  # relay on, 20 LEDs, then hung
+        (None, int(0.5 * CYCLES_PER_S)),                # still hung, still driving the AC
+        (None, int(3.5 * CYCLES_PER_S)),
+        (fr(3, P.CMD_STATUS), 250_000),
+    ]
+    snaps, tx = run_gpsim(tmp_path, hang_cod, steps)
+    assert snaps[1]["E"] == 1 and snaps[2] == {"A": 0x0F, "B": 0xFF, "D": 0xFF, "E": 1}
+    assert snaps[3] == {"A": 0, "B": 0, "D": 0, "E": 0}
+    got = replies(tx)
+    assert got[-1][:2] == (3, P.CMD_STATUS | P.REPLY_ACK)
+    st = P.Status.from_payload(got[-1][2])
+    assert st.mode == "default" and st.default_reason == "watchdog" and not st.logged_in

@@ -54,6 +54,7 @@ ERR_CRC = 0x10
 ERR_FRAME_TIMEOUT = 0x11
 ERR_TOO_LONG = 0x12
 ERR_OVERRUN = 0x13
+ERR_FRAMING = 0x14
 
 REASONS = {
     ERR_NONE: "none",
@@ -69,13 +70,14 @@ REASONS = {
     ERR_FRAME_TIMEOUT: "truncated frame",
     ERR_TOO_LONG: "frame too long",
     ERR_OVERRUN: "receiver overrun",
+    ERR_FRAMING: "framing error (noise or break on the line)",
 }
 
 MODE_DEFAULT = 0
 MODE_OPTIMIZED = 1
 MODES = {MODE_DEFAULT: "default", MODE_OPTIMIZED: "optimized"}
 
-WHY = {0: "none", 1: "power-on", 2: "schedule-end", 3: "link-timeout", 4: "command"}
+WHY = {0: "none", 1: "power-on", 2: "schedule-end", 3: "link-timeout", 4: "command", 5: "watchdog"}
 
 STATUS_LEN = 20
 SEQUENCED = {CMD_LOGIN, CMD_LOGOUT, CMD_SET_CODE, CMD_LOAD, CMD_SET_LEVEL, CMD_SET_MODE, CMD_TIME, CMD_SET_TIMEOUT}

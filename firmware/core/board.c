@@ -72,7 +72,9 @@ static void note_error(uint8_t err)
 
 void board_link_error(uint8_t err)
 {
+    /* Bytes were lost or garbled: whatever frame was in progress is broken. */
     note_error(err);
+    rx_state = RX_HUNT;
 }
 
 static uint8_t hours_left(void)
@@ -121,6 +123,11 @@ static void go_default(uint8_t reason)
 {
     mode = MODE_DEFAULT;
     why = reason;
+}
+
+void board_watchdog_reset(void)
+{
+    go_default(WHY_WATCHDOG);
 }
 
 static void update_outputs(void)

@@ -53,6 +53,7 @@
 #define ERR_FRAME_TIMEOUT 0x11u
 #define ERR_TOO_LONG 0x12u
 #define ERR_OVERRUN 0x13u
+#define ERR_FRAMING 0x14u
 
 #define MODE_DEFAULT 0u
 #define MODE_OPTIMIZED 1u
@@ -63,6 +64,7 @@
 #define WHY_SCHEDULE_END 2u
 #define WHY_LINK_TIMEOUT 3u
 #define WHY_COMMAND 4u
+#define WHY_WATCHDOG 5u
 
 #define STATUS_LEN 20u
 #define ST_PROTO 0
@@ -89,7 +91,8 @@ void board_init(void);                 /* power-on / reset */
 void board_rx_byte(uint8_t byte);      /* feed one received byte */
 void board_tick_10ms(void);            /* real-time tick: frame gap timer */
 void board_tick_second(void);          /* board clock: hour stepping, link timeout */
-void board_link_error(uint8_t err);    /* HAL-detected error (e.g. ERR_OVERRUN) */
+void board_link_error(uint8_t err);    /* HAL-detected error (ERR_OVERRUN, ERR_FRAMING): counted, parser reset */
+void board_watchdog_reset(void);       /* after board_init: the reset was the watchdog's */
 void board_status(void);               /* fill board_st[] as in the STATUS reply */
 extern uint8_t board_st[STATUS_LEN];
 uint8_t board_output_level(void);

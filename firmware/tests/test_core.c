@@ -279,6 +279,24 @@ static void test_link_timeout_and_code_change(void)
     }
 }
 
+static void test_link_error_resets_the_parser(void)
+{
+    /* The HAL reports an overrun (bytes lost) in the middle of a frame; the next
+     * frame follows at once, well inside the 50 ms gap. It must not be glued on. */
+    uint8_t buf[80], lvl = 3;
+    size_t n;
+    reset_board();
+    n = frame(buf, seq++, CMD_SET_LEVEL, &lvl, 1);
+    feed(buf, 4); /* sync, LEN, SEQ: the parser waits for TYPE, payload, CRC */
+    board_link_error(ERR_OVERRUN);
+    CHECK(request(CMD_STATUS, NULL, 0) == (CMD_STATUS | REPLY_ACK));
+    CHECK(ST(ST_LAST_ERROR) == ERR_OVERRUN && ST(ST_LINK_ERRORS + 1) == 1);
+    feed(buf, 6);
+    board_link_error(ERR_FRAMING);
+    CHECK(request(CMD_STATUS, NULL, 0) == (CMD_STATUS | REPLY_ACK) && ST(ST_LAST_ERROR) == ERR_FRAMING);
+    (void)n;
+}
+
 int main(void)
 {
     test_crc();
@@ -289,6 +307,7 @@ int main(void)
     test_read_back_and_bad_values();
     test_bad_crc_truncation_and_replay();
     test_link_timeout_and_code_change();
+    test_link_error_resets_the_parser();
     printf("%d checks, %d failed\n", checks, failures);
     return failures ? 1 : 0;
 }

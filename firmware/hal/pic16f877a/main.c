@@ -1,5 +1,6 @@
 /* PIC16F877A HAL and main loop: 20 MHz HS crystal, USART 9600 8N1 polled,
- * Timer1 + CCP1 special event trigger for an exact 10 ms tick.
+ * Timer1 + CCP1 special event trigger for an exact 10 ms tick, counted by the
+ * only interrupt; watchdog on, cleared once per main-loop pass.
  *
  * Pin map: LED1..8 = RB0..RB7, LED9..16 = RD0..RD7, LED17..20 = RA0..RA3,
  * relay = RE0 (high = board drives the AC), TX = RC6, RX = RC7. */
@@ -8,12 +9,58 @@
 #include "../../core/board.h"
 #include "../../core/hal.h"
 
-/* HS oscillator, WDT off, power-up timer on, brown-out reset on, LVP off,
- * no code/data protection. */
-static __code uint16_t __at(0x2007) config_word = 0x3F72;
+/* Configuration word (DS39582B §14.1), bit by bit; docs/board.md has the table:
+ *   13 CP    0 = program memory code-protected (the pairing key's code is not read out)
+ *   12 -     1 (unimplemented)
+ *   11 DEBUG 1 = in-circuit debugger off, RB6/RB7 are plain I/O
+ * 10-9 WRT   11 = flash self-write protection off (the firmware never writes flash)
+ *    8 CPD   0 = data EEPROM protected (activation code, pairing key, schedule)
+ *    7 LVP   0 = low-voltage programming off, RB3 is plain I/O
+ *    6 BOREN 0 = brown-out reset off: with BOR on the part is specified only to
+ *              14 MHz (D001A/D005); at 20 MHz an external supervisor on MCLR
+ *              (e.g. MCP809-4.63 / MCP100-450) holds the part in reset below 4.5 V
+ *  5-4 -     11 (unimplemented)
+ *    3 PWRTE 0 = power-up timer on (72 ms)
+ *    2 WDTE  1 = watchdog on: a hung loop resets the part into the fail-safe
+ *  1-0 FOSC  10 = HS crystal (20 MHz) */
+static __code uint16_t __at(0x2007) config_word = 0x1E36;
 
 #define TICKS_PER_SECOND 100u
-#define TIMER1_COUNTS_PER_TICK 6250u /* 5 MHz / 8 prescale / 100 Hz */
+/* CCP1 special event trigger resets Timer1 on the count *after* the match, so the
+ * period is CCPR1 + 1 counts: 6249 + 1 = 6250 counts * 8 * 200 ns = 10.000 ms.
+ * Trim: a crystal measured f Hz fast/slow gives CCPR1 = f/4/8/100 - 1 (one count
+ * = 160 ppm; finer trims need a tick that alternates two values). */
+#define TIMER1_COMPARE 6249u
+
+/* Stored, not discarded: SDCC drops "(void)RCREG" and an unused local, and RCIF
+ * clears only when RCREG is read (§10.2.2). A store into a volatile survives. */
+static volatile uint8_t rx_discard;
+/* 10 ms ticks counted by the interrupt, consumed by the main loop: a blocking
+ * transmit or an EEPROM write no longer loses time. */
+static volatile uint8_t ticks_pending;
+
+#define CLRWDT() __asm clrwdt __endasm
+
+void isr(void) __interrupt 0
+{
+    if (PIR1 & PIR1_CCP1IF) {
+        PIR1 &= (uint8_t)~PIR1_CCP1IF;
+        ticks_pending++;
+    }
+}
+
+static void irq_off(void)
+{
+    /* Clearing GIE can race an interrupt whose RETFIE sets it again: repeat until it sticks. */
+    do {
+        INTCON &= (uint8_t)~INTCON_GIE;
+    } while (INTCON & INTCON_GIE);
+}
+
+static void irq_on(void)
+{
+    INTCON |= INTCON_GIE;
+}
 
 void hal_uart_send(uint8_t byte)
 {
@@ -39,7 +86,8 @@ void hal_eeprom_write(uint8_t addr, uint8_t value)
     EECON1 &= (uint8_t)~EECON1_EEPGD;
     EECON1 |= EECON1_WREN;
     /* The unlock sequence must be these exact instructions back to back
-     * (no bank switches in between), hence assembler. Interrupts are off. */
+     * (no bank switches in between, no interrupt), hence assembler. */
+    irq_off();
     __asm
         extern  _EECON2
         BANKSEL _EECON2
@@ -49,9 +97,10 @@ void hal_eeprom_write(uint8_t addr, uint8_t value)
         movwf   _EECON2
         bsf     _EECON1, 1
     __endasm;
+    irq_on();
     EECON1 &= (uint8_t)~EECON1_WREN;
     while (EECON1 & EECON1_WR)
-        ;
+        CLRWDT(); /* ~4 ms per byte */
 }
 
 void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay)
@@ -64,7 +113,8 @@ void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay)
 
 static void hal_init(void)
 {
-    INTCON = 0;            /* polled design: no interrupts */
+    INTCON = 0;            /* only the 10 ms tick interrupts (enabled in main) */
+    OPTION_REG = 0x8F;     /* pull-ups off, prescaler 1:128 on the WDT: 2.3 s nominal, 0.9 s min */
     ADCON1 = 0x06;         /* PORTA and PORTE digital */
     CMCON = 0x07;          /* comparators off */
     PORTA = 0;
@@ -79,42 +129,61 @@ static void hal_init(void)
     SPBRG = 129;           /* 20 MHz / (16 * (129 + 1)) = 9615 baud, +0.16 % */
     TXSTA = TXSTA_TXEN | TXSTA_BRGH;
     RCSTA = RCSTA_SPEN | RCSTA_CREN;
-    CCPR1H = (uint8_t)(TIMER1_COUNTS_PER_TICK >> 8);
-    CCPR1L = (uint8_t)(TIMER1_COUNTS_PER_TICK & 0xFFu);
+    CCPR1H = (uint8_t)(TIMER1_COMPARE >> 8);
+    CCPR1L = (uint8_t)(TIMER1_COMPARE & 0xFFu);
     CCP1CON = 0x0B;        /* compare, special event trigger resets Timer1 */
     T1CON = 0x31;          /* Fosc/4, 1:8 prescale, on */
+    PIR1 = 0;
+    PIE1 = PIE1_CCP1IE;
+    INTCON = INTCON_PEIE;
 }
 
 void main(void)
 {
     uint8_t ticks = 0;
     uint8_t byte;
+    /* STATUS.TO is 0 only after a watchdog time-out reset (§14.3). */
+    uint8_t watchdog = (STATUS & STATUS_TO) ? 0u : 1u;
 
     hal_init();
     board_init();
+    if (watchdog)
+        board_watchdog_reset();
+    irq_on();
     for (;;) {
-        if (PIR1 & PIR1_RCIF) {
-            if (RCSTA & RCSTA_OERR) {
-                /* The 2-byte FIFO overflowed: restart the receiver, count it. */
-                RCSTA &= (uint8_t)~RCSTA_CREN;
-                RCSTA |= RCSTA_CREN;
-                board_link_error(ERR_OVERRUN);
-            }
+        CLRWDT();
+        if (RCSTA & RCSTA_OERR) {
+            /* The 2-byte FIFO overflowed: restart the receiver, drop what it holds
+             * (the bytes around the gap belong to a broken frame) and reset the parser. */
+            RCSTA &= (uint8_t)~RCSTA_CREN;
+            RCSTA |= RCSTA_CREN;
+            while (PIR1 & PIR1_RCIF)
+                rx_discard = RCREG;
+            board_link_error(ERR_OVERRUN);
+        } else if (PIR1 & PIR1_RCIF) {
             if (RCSTA & RCSTA_FERR) {
-                byte = RCREG;  /* framing error: the byte is garbage */
-                board_link_error(ERR_CRC);
+                rx_discard = RCREG; /* the byte is garbage, but reading it clears RCIF and FERR */
+                board_link_error(ERR_FRAMING);
             } else {
                 byte = RCREG;
                 board_rx_byte(byte);
             }
         }
-        if (PIR1 & PIR1_CCP1IF) {
-            PIR1 &= (uint8_t)~PIR1_CCP1IF;
+        if (ticks_pending) {
+            irq_off();
+            ticks_pending--;
+            irq_on();
             board_tick_10ms();
             if (++ticks >= TICKS_PER_SECOND) {
                 ticks = 0;
                 board_tick_second();
             }
         }
+#ifdef ALM_TEST_HANG
+        /* Test build only: level 20 hangs the loop, so the watchdog must reset the part. */
+        if (board_output_level() == BOARD_MAX_LEVEL)
+            for (;;)
+                ;
+#endif
     }
 }

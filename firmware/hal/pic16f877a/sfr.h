@@ -40,6 +40,10 @@ extern __sfr __at(0x018C) EECON1;
 extern __sfr __at(0x018D) EECON2;
 
 /* bit masks */
+#define STATUS_TO 0x10
+#define INTCON_GIE 0x80
+#define INTCON_PEIE 0x40
+#define PIE1_CCP1IE 0x04
 #define PIR1_RCIF 0x20
 #define PIR1_TXIF 0x10
 #define PIR1_CCP1IF 0x04
