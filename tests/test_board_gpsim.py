@@ -121,7 +121,7 @@ def test_pushed_schedule_lights_leds_bad_crc_ignored_and_hour_steps(tmp_path, co
         (fr(1, P.CMD_LOAD, bytes([10, 1])), exchange),   # 0: refused, not logged in
         (fr(2, P.CMD_LOGIN, code), exchange),            # 1
         (fr(3, P.CMD_TIME, bytes([10, 59, 58])), exchange),
-        (fr(4, P.CMD_LOAD, bytes([10, 3, 12, 20])), exchange),
+        (fr(4, P.CMD_LOAD, bytes([0, 3, 12, 20])), exchange),  # from this hour
         (fr(6, P.CMD_SET_MODE, bytes([1])), exchange),   # 4: optimized -> 3 LEDs, relay on
         (bytes(bad), exchange),                          # 5: bad CRC: nothing changes
         (fr(7, P.CMD_READ), exchange),                   # 6

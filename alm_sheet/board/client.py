@@ -23,9 +23,12 @@ except ImportError:  # Windows
     _TTY_ERRORS = (OSError,)
 
 BAUDRATE = 9600
-# Reply deadline per try: the board's frame-gap timer is 50 ms, so waiting
-# longer than that before a retry guarantees the board's parser is idle again.
+# Reply deadline per try = the wire time of the request and of the longest reply to it
+# + USB_LATENCY_S + the timeout. The board's frame-gap timer is 50 ms, so a timeout above
+# that guarantees the board's parser is idle again before a retry; the wire time keeps a
+# 57-byte READ reply (59 ms) from timing out on a short --timeout.
 DEFAULT_TIMEOUT_S = 0.3
+USB_LATENCY_S = 0.032  # USB serial adapters hold bytes up to 16 ms (FTDI latency timer), both ways
 DEFAULT_RETRIES = 4
 
 
@@ -168,7 +171,8 @@ class BoardClient:
                 # A pty whose other end closed raises termios.error (EIO) on flush.
                 raise PortError(f"lost the port {self.url}: {exc}") from None
             self.stats["frames"] += 1
-            reply = self._wait_reply(seq, command, time.monotonic() + self.timeout)
+            wire = P.wire_seconds(len(frame) + P.MAX_REPLY.get(command, P.SHORT_REPLY), BAUDRATE)
+            reply = self._wait_reply(seq, command, time.monotonic() + wire + USB_LATENCY_S + self.timeout)
             if reply is None:
                 self.stats["timeouts"] += 1
                 continue
@@ -216,13 +220,23 @@ class BoardClient:
         self.transact(P.CMD_SET_CODE, bytes([new_code >> 8, new_code & 0xFF]))
 
     def sync_time(self, when=None):
+        """Set the board clock to ``when`` (default: now, taken as the frame is built). Returns it."""
         when = when or _dt.datetime.now()
         self.transact(P.CMD_TIME, bytes([when.hour, when.minute, when.second]))
+        self._board_hour = when.hour
+        return when
 
-    def load_schedule(self, levels, start_hour):
+    def load_schedule(self, levels, start_hour, board_hour=None):
+        """Load ``levels`` to begin at the next ``start_hour``:00 (now, if it is the board's
+        current hour ``board_hour``; default: the hour of the last sync_time, else STATUS)."""
         levels = check_levels(levels)
         start_hour = _check_hour(start_hour)
-        self.transact(P.CMD_LOAD, bytes([start_hour]) + bytes(levels))
+        if board_hour is None:
+            board_hour = getattr(self, "_board_hour", None)
+        if board_hour is None:
+            board_hour = self.status().hour
+        wait = (start_hour - board_hour) % 24
+        self.transact(P.CMD_LOAD, bytes([wait]) + bytes(levels))
 
     def read_schedule(self):
         """Return ``(start_hour, levels)`` as stored on the board."""
@@ -249,32 +263,43 @@ class BoardClient:
             raise InputError(f"link timeout {minutes} min is outside 1..255", where="--timeout-min")
         self.transact(P.CMD_SET_TIMEOUT, bytes([minutes]))
 
-    def push_schedule(self, levels, start_hour=None, code=1234, now=None, activate=True, attempts=3):
-        """Log in, sync the clock, load ``levels`` from ``start_hour``, read them back,
-        compare, and (``activate``) switch to optimized mode. Returns the final Status.
+    def push_schedule(self, levels, start_hour=None, code=1234, now=None, activate=True, attempts=3,
+                      planned_at=None):
+        """Log in, sync the clock, load ``levels`` to begin at the next ``start_hour``:00,
+        read them back, compare, and (``activate``) switch to optimized mode. Returns the
+        final Status.
 
+        ``now`` sets the board clock (default: the wall clock when the TIME frame is sent,
+        so reading a workbook first does not leave the board behind). ``planned_at`` is
+        when the plan's window was chosen (default: the sync time): should the hour turn
+        in between, the hours already past are dropped instead of waiting a day.
         A whole attempt is repeated when the board stops answering or forgets the
         login (it was reset); a wrong code or a refused value is not retried.
         """
         levels = check_levels(levels)
-        now = now or _dt.datetime.now()
-        start_hour = now.hour if start_hour is None else _check_hour(start_hour)
         last = None
         for _ in range(attempts):
             try:
                 self.login(code)
-                self.sync_time(now)
-                self.load_schedule(levels, start_hour)
+                when = self.sync_time(now)
+                plan_t = (planned_at or when).replace(minute=0, second=0, microsecond=0)
+                first = plan_t.hour if start_hour is None else _check_hour(start_hour)
+                start_dt = plan_t + _dt.timedelta(hours=(first - plan_t.hour) % 24)
+                late_h = int((when.replace(minute=0, second=0, microsecond=0) - start_dt).total_seconds() // 3600)
+                sent = levels
+                if late_h > 0:  # the hour turned since the window was chosen
+                    sent, first = check_levels(levels[late_h:]), when.hour
+                self.load_schedule(sent, first, board_hour=when.hour)
                 got_start, got = self.read_schedule()
-                if got_start != start_hour or got != levels:
+                if got_start != first or got != sent:
                     raise VerifyError(
                         f"schedule read back from {self.url} differs from the one sent "
-                        f"(sent {len(levels)} h from {start_hour:02d}:00, got {len(got)} h from {got_start:02d}:00)"
+                        f"(sent {len(sent)} h from {first:02d}:00, got {len(got)} h from {got_start:02d}:00)"
                     )
                 if activate:
                     self.set_mode("optimized")
                 st = self.status()
-                if st.count != len(levels) or (activate and st.mode != "optimized"):
+                if st.count != len(sent) or (activate and st.mode != "optimized"):
                     # The board was reset after the read-back: it has lost the plan.
                     last = BoardError(f"board on {self.url} was reset during the push (no schedule now)")
                     continue

@@ -83,6 +83,17 @@ STATUS_LEN = 20
 SEQUENCED = {CMD_LOGIN, CMD_LOGOUT, CMD_SET_CODE, CMD_LOAD, CMD_SET_LEVEL, CMD_SET_MODE, CMD_TIME, CMD_SET_TIMEOUT}
 
 
+# Reply lengths on the wire (frame overhead 7 bytes), for the PC's reply deadline.
+FRAME_OVERHEAD = 7
+MAX_REPLY = {CMD_STATUS: FRAME_OVERHEAD + STATUS_LEN, CMD_READ: FRAME_OVERHEAD + 2 + MAX_HOURS}
+SHORT_REPLY = FRAME_OVERHEAD + 1
+
+
+def wire_seconds(n_bytes: int, baudrate: int = 9600) -> float:
+    """Time ``n_bytes`` take on an 8N1 line: 10 bits each, s."""
+    return 10.0 * n_bytes / baudrate
+
+
 def crc16(data: bytes) -> int:
     """CRC-16/CCITT-FALSE of ``data`` (the board computes the same bit by bit)."""
     return binascii.crc_hqx(data, CRC_INIT)
@@ -160,6 +171,7 @@ class Status:
     has_schedule: bool
     locked_out: bool
     seq_valid: bool
+    waiting: bool
     hour: int
     minute: int
     second: int
@@ -188,6 +200,7 @@ class Status:
             has_schedule=bool(flags & 2),
             locked_out=bool(flags & 4),
             seq_valid=bool(flags & 8),
+            waiting=bool(flags & 16),
             hour=p[6],
             minute=p[7],
             second=p[8],
@@ -209,6 +222,8 @@ class Status:
 
     def lines(self) -> list:
         reason = "" if self.mode == "optimized" else f" (why: {self.default_reason})"
+        if self.mode == "optimized" and self.waiting:
+            reason = f" (waiting: the schedule starts at {self.start_hour:02d}:00, AC on its thermostat until then)"
         return [
             f"firmware: {self.firmware} (protocol {self.protocol})",
             f"mode: {self.mode}{reason}",

@@ -178,7 +178,8 @@ def cmd_push(args):
     window = levels[first:first + count]
     code = _code(args.code)
     with _client(args) as board:
-        st = board.push_schedule(window, start_hour=args.start_hour, code=code, now=now,
+        # The board clock is set when the TIME frame is sent, not when the workbook was opened.
+        st = board.push_schedule(window, start_hour=args.start_hour, code=code, planned_at=now,
                                  activate=not args.no_activate)
     start = now.hour if args.start_hour is None else args.start_hour
     part = ""

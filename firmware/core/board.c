@@ -50,6 +50,7 @@ static uint8_t sched[BOARD_MAX_HOURS];
 static uint8_t sched_start;
 static uint8_t sched_count;
 static uint8_t sched_index;
+static uint8_t sched_wait; /* whole hours until levels[0] begins (a plan loaded ahead of time) */
 static uint8_t clock_h;
 static uint8_t clock_m;
 static uint8_t clock_s;
@@ -109,14 +110,14 @@ void board_led_pattern(uint8_t level)
 
 static uint8_t scheduled_level(void)
 {
-    if (sched_index < sched_count)
+    if (!sched_wait && sched_index < sched_count)
         return sched[sched_index];
     return 0;
 }
 
 uint8_t board_output_level(void)
 {
-    return mode == MODE_OPTIMIZED ? scheduled_level() : 0u;
+    return (mode == MODE_OPTIMIZED && !sched_wait) ? scheduled_level() : 0u;
 }
 
 static void go_default(uint8_t reason)
@@ -136,7 +137,8 @@ static void update_outputs(void)
     if (mode == MODE_OPTIMIZED && hours_left() == 0u)
         go_default(WHY_SCHEDULE_END);
     board_led_pattern(board_output_level());
-    hal_outputs(board_leds[0], board_leds[1], board_leds[2], mode == MODE_OPTIMIZED ? 1u : 0u);
+    /* Waiting for a plan that starts later: the AC stays on its thermostat until then. */
+    hal_outputs(board_leds[0], board_leds[1], board_leds[2], (mode == MODE_OPTIMIZED && !sched_wait) ? 1u : 0u);
 }
 
 void board_status(void)
@@ -147,7 +149,7 @@ void board_status(void)
     board_st[ST_MODE] = mode;
     board_st[ST_WHY] = why;
     board_st[ST_FLAGS] = (uint8_t)((logged_in ? 1u : 0u) | (sched_count ? 2u : 0u) | (lockout_s ? 4u : 0u) |
-                              (seq_valid ? 8u : 0u));
+                              (seq_valid ? 8u : 0u) | (sched_wait ? 16u : 0u));
     board_st[ST_HOUR] = clock_h;
     board_st[ST_MINUTE] = clock_m;
     board_st[ST_SECOND] = clock_s;
@@ -206,6 +208,7 @@ void board_init(void)
     sched_start = 0;
     sched_count = 0;
     sched_index = 0;
+    sched_wait = 0;
     clock_h = 0;
     clock_m = 0;
     clock_s = 0;
@@ -295,12 +298,17 @@ static uint8_t cmd_load(void)
     for (i = 0; i < count; i++)
         if (rx_buf[1u + i] > BOARD_MAX_LEVEL)
             return ERR_BAD_VALUE;
-    /* Validated as a whole before anything is touched: all or nothing. */
+    /* Validated as a whole before anything is touched: all or nothing.
+     * rx_buf[0] = hours from the board's current hour until levels[0] begins:
+     * "start at 15:00" sent at 14:30 is 1, never "23 hours ago". */
     for (i = 0; i < count; i++)
         sched[i] = rx_buf[1u + i];
-    sched_start = rx_buf[0];
+    sched_wait = rx_buf[0];
+    sched_start = (uint8_t)(clock_h + sched_wait);
+    if (sched_start >= 24u)
+        sched_start = (uint8_t)(sched_start - 24u);
     sched_count = count;
-    sched_index = hours_from(sched_start, clock_h);
+    sched_index = 0;
     return ERR_NONE;
 }
 
@@ -310,7 +318,8 @@ static uint8_t cmd_set_level(void)
         return ERR_BAD_LENGTH;
     if (rx_buf[0] > BOARD_MAX_LEVEL)
         return ERR_BAD_VALUE;
-    if (hours_left() == 0u) {
+    if (hours_left() == 0u || sched_wait) {
+        sched_wait = 0;
         sched_start = clock_h;
         sched_count = 1;
         sched_index = 0;
@@ -341,6 +350,7 @@ static uint8_t cmd_set_mode(void)
 static uint8_t cmd_time(void)
 {
     uint8_t ahead;
+    int16_t pos; /* hours since levels[0] began; negative while waiting */
     if (rx_len != 3u)
         return ERR_BAD_LENGTH;
     if (rx_buf[0] > 23u || rx_buf[1] > 59u || rx_buf[2] > 59u)
@@ -348,13 +358,17 @@ static uint8_t cmd_time(void)
     /* Move the schedule by the signed hour difference (-12..+11), so a clock
      * that ran a little fast or slow does not skip a day. */
     ahead = hours_from(clock_h, rx_buf[0]);
-    if (ahead < 12u) {
-        sched_index = (uint8_t)(sched_index + ahead);
-        if (sched_index > sched_count)
-            sched_index = sched_count;
+    pos = (int16_t)sched_index - (int16_t)sched_wait;
+    if (ahead < 12u)
+        pos += ahead;
+    else
+        pos -= (int16_t)(24u - ahead);
+    if (pos < 0) {
+        sched_wait = (uint8_t)(-pos);
+        sched_index = 0;
     } else {
-        ahead = (uint8_t)(24u - ahead);
-        sched_index = sched_index > ahead ? (uint8_t)(sched_index - ahead) : 0u;
+        sched_wait = 0;
+        sched_index = pos > (int16_t)sched_count ? sched_count : (uint8_t)pos;
     }
     clock_h = rx_buf[0];
     clock_m = rx_buf[1];
@@ -537,7 +551,9 @@ void board_tick_second(void)
             clock_m = 0;
             if (++clock_h >= 24u)
                 clock_h = 0;
-            if (sched_index < sched_count)
+            if (sched_wait)
+                sched_wait--;
+            else if (sched_index < sched_count)
                 sched_index++;
         }
     }

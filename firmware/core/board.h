@@ -72,7 +72,8 @@
 #define ST_FW_MINOR 2
 #define ST_MODE 3
 #define ST_WHY 4
-#define ST_FLAGS 5 /* bit0 logged in, bit1 schedule loaded, bit2 locked out, bit3 seq valid */
+#define ST_FLAGS 5 /* bit0 logged in, bit1 schedule loaded, bit2 locked out, bit3 seq valid,
+                    * bit4 waiting: the schedule starts at a later hour */
 #define ST_HOUR 6
 #define ST_MINUTE 7
 #define ST_SECOND 8

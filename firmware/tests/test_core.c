@@ -152,7 +152,7 @@ static void test_lockout(void)
 static void test_schedule_leds_and_stepping(void)
 {
     uint8_t time[3] = {10, 59, 58};
-    uint8_t sched[4] = {10, 3, 12, 20};
+    uint8_t sched[4] = {0, 3, 12, 20}; /* starts this hour (10:00) */
     uint8_t opt = MODE_OPTIMIZED, minutes = 255;
     reset_board();
     login(BOARD_FACTORY_CODE);
@@ -279,6 +279,49 @@ static void test_link_timeout_and_code_change(void)
     }
 }
 
+static void test_plan_that_starts_later(void)
+{
+    /* At 14:30 a 24-h plan for 15:00 on: nothing plays before 15:00, then levels[0],
+     * and it runs its full 24 hours (it used to play levels[23] now and end at 15:00). */
+    uint8_t time[3] = {14, 30, 0};
+    uint8_t sched[25];
+    uint8_t opt = MODE_OPTIMIZED, minutes = 255;
+    int i;
+    reset_board();
+    login(BOARD_FACTORY_CODE);
+    request(CMD_SET_TIMEOUT, &minutes, 1);
+    request(CMD_TIME, time, 3);
+    sched[0] = 1; /* begins in 1 hour */
+    for (i = 0; i < 24; i++)
+        sched[1 + i] = (uint8_t)(1 + i % 20);
+    CHECK(request(CMD_LOAD, sched, 25) == (CMD_LOAD | REPLY_ACK));
+    CHECK(request(CMD_SET_MODE, &opt, 1) == (CMD_SET_MODE | REPLY_ACK));
+    CHECK(out_relay == 0 && out_b == 0); /* waiting: AC on its thermostat */
+    status();
+    CHECK(ST(ST_MODE) == MODE_OPTIMIZED && (ST(ST_FLAGS) & 16u) && ST(ST_START_HOUR) == 15 &&
+          ST(ST_OUTPUT) == 0 && ST(ST_HOURS_LEFT) == 24);
+    request(CMD_READ, NULL, 0);
+    CHECK(tx[5] == 15 && tx[6] == 24);
+    seconds(30 * 60); /* 15:00 */
+    CHECK(out_relay == 1 && out_b == 0x01);
+    status();
+    CHECK(ST(ST_INDEX) == 0 && ST(ST_OUTPUT) == 1 && !(ST(ST_FLAGS) & 16u));
+    /* a clock correction back over the start makes it wait again, forward moves it on */
+    time[0] = 14; time[1] = 59; time[2] = 0;
+    request(CMD_TIME, time, 3);
+    CHECK(out_relay == 0);
+    time[0] = 17; time[1] = 0;
+    request(CMD_TIME, time, 3);
+    status();
+    CHECK(out_relay == 1 && ST(ST_INDEX) == 2 && ST(ST_OUTPUT) == 3);
+    seconds(21UL * 3600); /* 14:00 next day: the 24th hour */
+    status();
+    CHECK(ST(ST_INDEX) == 23 && ST(ST_HOURS_LEFT) == 1);
+    seconds(3600);
+    status();
+    CHECK(ST(ST_INDEX) == 24 && ST(ST_HOURS_LEFT) == 0 && ST(ST_MODE) == MODE_DEFAULT);
+}
+
 static void test_link_error_resets_the_parser(void)
 {
     /* The HAL reports an overrun (bytes lost) in the middle of a frame; the next
@@ -308,6 +351,7 @@ int main(void)
     test_bad_crc_truncation_and_replay();
     test_link_timeout_and_code_change();
     test_link_error_resets_the_parser();
+    test_plan_that_starts_later();
     printf("%d checks, %d failed\n", checks, failures);
     return failures ? 1 : 0;
 }
