@@ -1,23 +1,30 @@
-"""Frame format of the board link (mirror of firmware/core/board.h, see firmware/PROTOCOL.md).
+"""Frame format of the board link, protocol 2 (mirror of firmware/core/board.h, see
+firmware/PROTOCOL.md).
 
-A frame is ``A5 5A LEN SEQ TYPE PAYLOAD[LEN] CRC_HI CRC_LO``; the CRC is
+A frame is ``A5 5A LEN ~LEN SEQ TYPE PAYLOAD[LEN] CRC_HI CRC_LO``; the CRC is
 CRC-16/CCITT-FALSE over LEN..PAYLOAD, i.e. ``binascii.crc_hqx(body, 0xFFFF)``.
 Replies echo SEQ; TYPE is ``cmd | 0x80`` (ACK) or ``cmd | 0xC0`` (NAK, payload = reason).
+State-changing commands end with a 4-byte XTEA-CBC-MAC over the board's nonce, the
+activation code and the frame (:func:`mac`), keyed by the 128-bit pairing key.
 """
 
 import binascii
+import datetime as _dt
 from dataclasses import dataclass
 from typing import NamedTuple
 
 SYNC = b"\xa5\x5a"
 MAX_HOURS = 48
-MAX_PAYLOAD = 1 + MAX_HOURS
+MAC_LEN = 4
+KEY_LEN = 16
+MAX_PAYLOAD = 1 + MAX_HOURS + MAC_LEN
+PROTOCOL_VERSION = 2
 MAX_LEVEL = 20
 CRC_INIT = 0xFFFF
 
 CMD_STATUS = 0x01
-CMD_LOGIN = 0x02
-CMD_LOGOUT = 0x03
+CMD_CHALLENGE = 0x02
+CMD_LOGIN = 0x03
 CMD_SET_CODE = 0x04
 CMD_LOAD = 0x05
 CMD_READ = 0x06
@@ -25,13 +32,14 @@ CMD_SET_LEVEL = 0x07
 CMD_SET_MODE = 0x08
 CMD_TIME = 0x09
 CMD_SET_TIMEOUT = 0x0A
+CMD_PAIR = 0x0B
 REPLY_ACK = 0x80
 REPLY_NAK = 0xC0
 
 COMMAND_NAMES = {
     CMD_STATUS: "status",
+    CMD_CHALLENGE: "challenge",
     CMD_LOGIN: "login",
-    CMD_LOGOUT: "logout",
     CMD_SET_CODE: "set-code",
     CMD_LOAD: "load schedule",
     CMD_READ: "read schedule",
@@ -39,38 +47,45 @@ COMMAND_NAMES = {
     CMD_SET_MODE: "set mode",
     CMD_TIME: "time sync",
     CMD_SET_TIMEOUT: "set link timeout",
+    CMD_PAIR: "pair",
 }
 
 ERR_NONE = 0x00
 ERR_UNKNOWN_COMMAND = 0x01
 ERR_BAD_LENGTH = 0x02
 ERR_BAD_VALUE = 0x03
-ERR_NOT_LOGGED_IN = 0x04
-ERR_WRONG_CODE = 0x05
+ERR_NO_CHALLENGE = 0x04
+ERR_AUTH = 0x05
 ERR_NO_SCHEDULE = 0x06
 ERR_LOCKED_OUT = 0x07
 ERR_STALE_SEQ = 0x08
+ERR_NOT_PAIRED = 0x09
+ERR_PAIRED = 0x0A
 ERR_CRC = 0x10
 ERR_FRAME_TIMEOUT = 0x11
 ERR_TOO_LONG = 0x12
 ERR_OVERRUN = 0x13
 ERR_FRAMING = 0x14
+ERR_LEN_CHECK = 0x15
 
 REASONS = {
     ERR_NONE: "none",
     ERR_UNKNOWN_COMMAND: "unknown command",
     ERR_BAD_LENGTH: "bad payload length",
     ERR_BAD_VALUE: "value out of range",
-    ERR_NOT_LOGGED_IN: "not logged in",
-    ERR_WRONG_CODE: "wrong activation code",
+    ERR_NO_CHALLENGE: "no challenge issued (board reset?)",
+    ERR_AUTH: "wrong activation code or pairing key",
     ERR_NO_SCHEDULE: "no schedule for the current hour",
-    ERR_LOCKED_OUT: "locked out after repeated wrong codes (wait 30 s)",
+    ERR_LOCKED_OUT: "locked out after repeated failed authentications (see 'board status')",
     ERR_STALE_SEQ: "stale sequence number (replayed frame)",
+    ERR_NOT_PAIRED: "the board is not paired (alm-sheet board pair)",
+    ERR_PAIRED: "the board is already paired (erase its EEPROM with a programmer to pair again)",
     ERR_CRC: "CRC error",
     ERR_FRAME_TIMEOUT: "truncated frame",
     ERR_TOO_LONG: "frame too long",
     ERR_OVERRUN: "receiver overrun",
     ERR_FRAMING: "framing error (noise or break on the line)",
+    ERR_LEN_CHECK: "length check byte wrong (slipped byte)",
 }
 
 MODE_DEFAULT = 0
@@ -79,12 +94,14 @@ MODES = {MODE_DEFAULT: "default", MODE_OPTIMIZED: "optimized"}
 
 WHY = {0: "none", 1: "power-on", 2: "schedule-end", 3: "link-timeout", 4: "command", 5: "watchdog"}
 
-STATUS_LEN = 20
-SEQUENCED = {CMD_LOGIN, CMD_LOGOUT, CMD_SET_CODE, CMD_LOAD, CMD_SET_LEVEL, CMD_SET_MODE, CMD_TIME, CMD_SET_TIMEOUT}
+STATUS_LEN = 23
+AUTHENTICATED = {CMD_LOGIN, CMD_SET_CODE, CMD_LOAD, CMD_SET_LEVEL, CMD_SET_MODE, CMD_TIME, CMD_SET_TIMEOUT}
+SEQUENCED = AUTHENTICATED | {CMD_PAIR}
+EPOCH = _dt.date(2000, 1, 1)  # TIME carries days since this date
 
 
 # Reply lengths on the wire (frame overhead 7 bytes), for the PC's reply deadline.
-FRAME_OVERHEAD = 7
+FRAME_OVERHEAD = 8
 MAX_REPLY = {CMD_STATUS: FRAME_OVERHEAD + STATUS_LEN, CMD_READ: FRAME_OVERHEAD + 2 + MAX_HOURS}
 SHORT_REPLY = FRAME_OVERHEAD + 1
 
@@ -104,9 +121,47 @@ def encode_frame(seq: int, kind: int, payload: bytes = b"") -> bytes:
     payload = bytes(payload)
     if len(payload) > 255:
         raise ValueError("payload longer than 255 bytes")
-    body = bytes([len(payload), seq & 0xFF, kind & 0xFF]) + payload
+    body = bytes([len(payload), len(payload) ^ 0xFF, seq & 0xFF, kind & 0xFF]) + payload
     crc = crc16(body)
     return SYNC + body + bytes([crc >> 8, crc & 0xFF])
+
+
+def xtea_encrypt(block: bytes, key: bytes) -> bytes:
+    """XTEA, 32 cycles (64 Feistel rounds), big-endian words, as the board computes it."""
+    v0, v1 = int.from_bytes(block[:4], "big"), int.from_bytes(block[4:8], "big")
+    k = [int.from_bytes(key[4 * i:4 * i + 4], "big") for i in range(4)]
+    total, mask = 0, 0xFFFFFFFF
+    for _ in range(32):
+        v0 = (v0 + ((((v1 << 4) ^ (v1 >> 5)) + v1) ^ (total + k[total & 3]))) & mask
+        total = (total + 0x9E3779B9) & mask
+        v1 = (v1 + ((((v0 << 4) ^ (v0 >> 5)) + v0) ^ (total + k[(total >> 11) & 3]))) & mask
+    return v0.to_bytes(4, "big") + v1.to_bytes(4, "big")
+
+
+def mac(key: bytes, nonce: bytes, code: int, kind: int, seq: int, args: bytes) -> bytes:
+    """4-byte XTEA-CBC-MAC of ``nonce[4] code[2] TYPE len(args) SEQ args``, zero padded to
+    8-byte blocks. The length is in the first block, so the messages are prefix-free."""
+    msg = bytes(nonce) + bytes([code >> 8, code & 0xFF, kind, len(args), seq & 0xFF]) + bytes(args)
+    msg += bytes(-len(msg) % 8)
+    state = bytes(8)
+    for i in range(0, len(msg), 8):
+        state = xtea_encrypt(bytes(a ^ b for a, b in zip(state, msg[i:i + 8])), key)
+    return state[:MAC_LEN]
+
+
+def code_pad(key: bytes, nonce: bytes) -> bytes:
+    """The 2 bytes SET_CODE XORs the new code with: E_K(nonce | "CODE")."""
+    return xtea_encrypt(bytes(nonce) + b"CODE", key)[:2]
+
+
+def eeprom_image(code: int, key: bytes) -> bytes:
+    """The 256-byte EEPROM of a board paired with ``code`` and ``key`` by a programmer
+    (pairing record in slot A: seq 0, code, key, CRC-16, commit byte 0xA5; rest erased)."""
+    image = bytearray(b"\xff" * 256)
+    rec = bytes([0, code >> 8, code & 0xFF]) + bytes(key)
+    crc = crc16(rec)
+    image[0:len(rec) + 3] = rec + bytes([crc >> 8, crc & 0xFF, 0xA5])
+    return bytes(image)
 
 
 class Frame(NamedTuple):
@@ -146,13 +201,18 @@ class FrameDecoder:
             if length > self.max_payload:
                 del self.buf[:1]
                 continue
-            total = 2 + 3 + length + 2
+            if len(self.buf) < 4:
+                return frames
+            if self.buf[3] != length ^ 0xFF:
+                del self.buf[:1]
+                continue
+            total = 2 + 4 + length + 2
             if len(self.buf) < total:
                 return frames
-            body = bytes(self.buf[2 : 5 + length])
-            crc = (self.buf[5 + length] << 8) | self.buf[6 + length]
+            body = bytes(self.buf[2 : 6 + length])
+            crc = (self.buf[6 + length] << 8) | self.buf[7 + length]
             if crc16(body) == crc:
-                frames.append(Frame(body[1], body[2], body[3:]))
+                frames.append(Frame(body[2], body[3], body[4:]))
                 del self.buf[:total]
             else:
                 self.crc_errors += 1
@@ -167,11 +227,12 @@ class Status:
     firmware: str
     mode: str
     default_reason: str
-    logged_in: bool
+    paired: bool
     has_schedule: bool
     locked_out: bool
     seq_valid: bool
     waiting: bool
+    clock_set: bool
     hour: int
     minute: int
     second: int
@@ -185,6 +246,8 @@ class Status:
     count: int
     last_seq: int
     link_errors: int
+    auth_fails: int
+    lockout_s: int
 
     @classmethod
     def from_payload(cls, p: bytes) -> "Status":
@@ -196,11 +259,12 @@ class Status:
             firmware=f"{p[1]}.{p[2]}",
             mode=MODES.get(p[3], f"unknown({p[3]})"),
             default_reason=WHY.get(p[4], f"unknown({p[4]})"),
-            logged_in=bool(flags & 1),
+            paired=bool(flags & 1),
             has_schedule=bool(flags & 2),
             locked_out=bool(flags & 4),
             seq_valid=bool(flags & 8),
             waiting=bool(flags & 16),
+            clock_set=bool(flags & 32),
             hour=p[6],
             minute=p[7],
             second=p[8],
@@ -214,6 +278,8 @@ class Status:
             count=p[16],
             last_seq=p[17],
             link_errors=(p[18] << 8) | p[19],
+            auth_fails=p[20],
+            lockout_s=(p[21] << 8) | p[22],
         )
 
     def leds(self) -> str:
@@ -231,6 +297,7 @@ class Status:
             f"schedule: {self.count} h from {self.start_hour:02d}:00, index {self.index}, {self.hours_left} h left",
             f"level: {self.level} scheduled, {self.output_level} output  [{self.leds()}]",
             f"relay: {'on (board drives the AC)' if self.mode == 'optimized' else 'off (AC on its own thermostat)'}",
-            f"login: {'yes' if self.logged_in else 'no'}{', locked out' if self.locked_out else ''}",
+            f"paired: {'yes' if self.paired else 'no'}; failed authentications: {self.auth_fails}"
+            + (f", locked out for {self.lockout_s} s" if self.lockout_s else ""),
             f"link timeout: {self.timeout_min} min; link errors: {self.link_errors}; last error: {self.last_error}",
         ]

@@ -1,5 +1,5 @@
 /* Board core. Everything the PIC and the host build share lives here; the
- * HALs only move bytes and pins. */
+ * HALs only move bytes and pins. Protocol version 2, see ../PROTOCOL.md. */
 #include "board.h"
 #include "crc16.h"
 #include "hal.h"
@@ -7,16 +7,14 @@
 #define RX_HUNT 0u
 #define RX_SYNC2 1u
 #define RX_LEN 2u
-#define RX_SEQ 3u
-#define RX_TYPE 4u
-#define RX_PAYLOAD 5u
-#define RX_CRC1 6u
-#define RX_CRC2 7u
+#define RX_NLEN 3u
+#define RX_SEQ 4u
+#define RX_TYPE 5u
+#define RX_PAYLOAD 6u
+#define RX_CRC1 7u
+#define RX_CRC2 8u
 
-#define EE_CODE_HI 0u
-#define EE_CODE_LO 1u
-#define EE_CODE_CHECK 2u
-#define EE_CHECK_SALT 0xA5u
+#define VARIABLE_LEN 0xFFu
 
 /* receiver */
 static uint8_t rx_state;
@@ -39,18 +37,25 @@ static uint16_t last_crc;
 static uint8_t last_reply;
 static uint8_t last_reason;
 
-/* session */
+/* pairing and authentication */
+static uint8_t paired;
 static uint16_t code;
-static uint8_t logged_in;
-static uint8_t wrong_codes;
-static uint8_t lockout_s;
+static uint8_t pair_base;        /* EEPROM slot of the pairing record: the key is read from there */
+static uint8_t nonce_b[4];       /* boot counter u16, challenge counter u16 */
+static uint8_t nonce_live;       /* a challenge was issued and not used yet */
+static uint16_t boot_count;
+static uint16_t challenge_count;
+static uint8_t auth_fails;       /* kept in EEPROM: a reset does not forgive */
+static uint16_t lockout_s;
+static uint8_t xb[8];            /* XTEA block / CBC-MAC state */
 
-/* schedule and clock */
-static uint8_t sched[BOARD_MAX_HOURS];
-static uint8_t sched_start;
+/* schedule and clock: positions are hours since 2000-01-01 00:00. The levels live
+ * in the EEPROM record only (RAM is 368 bytes); sched_base is its slot. */
+static uint8_t sched_base;
+static uint32_t sched_start;     /* hour number of levels[0] */
 static uint8_t sched_count;
-static uint8_t sched_index;
-static uint8_t sched_wait; /* whole hours until levels[0] begins (a plan loaded ahead of time) */
+static uint32_t now_hour;        /* hour number of the board clock */
+static uint8_t clock_set;
 static uint8_t clock_h;
 static uint8_t clock_m;
 static uint8_t clock_s;
@@ -63,6 +68,11 @@ static uint8_t idle_s;
 static uint8_t idle_min;
 static uint8_t last_error;
 static uint16_t link_errors;
+
+/* Globals rather than out-pointers: on pic14 every store through a pointer is a
+ * library call, which costs far more code than a fixed address. */
+uint8_t board_st[STATUS_LEN];
+uint8_t board_leds[3];
 
 static void note_error(uint8_t err)
 {
@@ -78,17 +88,332 @@ void board_link_error(uint8_t err)
     rx_state = RX_HUNT;
 }
 
-static uint8_t hours_left(void)
+/* ---- EEPROM records ---- */
+
+static void ee_put(uint8_t addr, uint8_t value)
 {
-    if (sched_index >= sched_count)
-        return 0;
-    return (uint8_t)(sched_count - sched_index);
+    /* Only changed bytes: each write costs ~4 ms and wears the cell. */
+    if (hal_eeprom_read(addr) != value)
+        hal_eeprom_write(addr, value);
 }
 
-/* Globals rather than out-pointers: on pic14 every store through a pointer is a
- * library call, which costs far more code than a fixed address. */
-uint8_t board_st[STATUS_LEN];
-uint8_t board_leds[3];
+static uint16_t ee_crc(uint8_t addr, uint8_t n)
+{
+    uint16_t crc = CRC16_INIT;
+    while (n--)
+        crc = crc16_update(crc, hal_eeprom_read(addr++));
+    return crc;
+}
+
+#define EE_COMMIT 0xA5u
+
+static uint8_t ee_valid(uint8_t base, uint8_t data_len)
+{
+    uint16_t crc;
+    if (hal_eeprom_read((uint8_t)(base + data_len + 3u)) != EE_COMMIT)
+        return 0;
+    crc = ee_crc(base, (uint8_t)(data_len + 1u));
+    return hal_eeprom_read((uint8_t)(base + data_len + 1u)) == (uint8_t)(crc >> 8) &&
+           hal_eeprom_read((uint8_t)(base + data_len + 2u)) == (uint8_t)(crc & 0xFFu);
+}
+
+/* Base address of the newest valid copy of a record, 0xFF when neither copy is valid. */
+static uint8_t ee_newest(uint8_t a, uint8_t b, uint8_t data_len)
+{
+    uint8_t va = ee_valid(a, data_len), vb = ee_valid(b, data_len);
+    if (va && vb)
+        return (uint8_t)(hal_eeprom_read(b) - hal_eeprom_read(a)) < 128u &&
+                       hal_eeprom_read(b) != hal_eeprom_read(a) ? b : a;
+    if (va)
+        return a;
+    if (vb)
+        return b;
+    return 0xFFu;
+}
+
+static uint8_t ee_slot;   /* slot being written */
+static uint8_t ee_pos;
+
+/* Start writing a record: into the slot that does not hold the newest copy, with
+ * the next sequence number. Data bytes follow with ee_data(), then ee_finish().
+ * Slot = [seq][data][CRC hi][CRC lo][commit]: the commit byte is cleared first and
+ * set last, so a power cut at any write leaves this slot invalid or complete, and
+ * the other slot (the newest before) untouched: the old record or the new, never a mix. */
+static void ee_begin(uint8_t a, uint8_t b, uint8_t data_len)
+{
+    uint8_t cur = ee_newest(a, b, data_len), seq = 0;
+    if (cur != 0xFFu)
+        seq = (uint8_t)(hal_eeprom_read(cur) + 1u);
+    ee_slot = cur == a ? b : a;
+    ee_put((uint8_t)(ee_slot + data_len + 3u), 0x00u);
+    ee_put(ee_slot, seq);
+    ee_pos = 1;
+}
+
+static void ee_data(uint8_t value)
+{
+    ee_put((uint8_t)(ee_slot + ee_pos), value);
+    ee_pos++;
+}
+
+static void ee_finish(void)
+{
+    uint16_t crc = ee_crc(ee_slot, ee_pos);
+    ee_data((uint8_t)(crc >> 8));
+    ee_data((uint8_t)(crc & 0xFFu));
+    ee_data(EE_COMMIT);
+}
+
+static void pairing_load(void)
+{
+    uint8_t base = ee_newest(EE_PAIR_A, EE_PAIR_B, EE_PAIR_DATA);
+    pair_base = base;
+    paired = base != 0xFFu;
+    if (!paired)
+        return; /* erased (or never paired): no code, no key, no factory default */
+    code = (uint16_t)(((uint16_t)hal_eeprom_read((uint8_t)(base + 1u)) << 8) | hal_eeprom_read((uint8_t)(base + 2u)));
+}
+
+/* New pairing record with ``code``; the key comes from rx_buf[2..17] (PAIR) or,
+ * with from_rx = 0, from the current record (SET_CODE). */
+static void pairing_save(uint8_t from_rx)
+{
+    uint8_t i, old = pair_base;
+    ee_begin(EE_PAIR_A, EE_PAIR_B, EE_PAIR_DATA);
+    ee_data((uint8_t)(code >> 8));
+    ee_data((uint8_t)(code & 0xFFu));
+    for (i = 0; i < BOARD_KEY_LEN; i++)
+        ee_data(from_rx ? rx_buf[2u + i] : hal_eeprom_read((uint8_t)(old + 3u + i)));
+    ee_finish();
+    pairing_load();
+}
+
+static void fails_save(void)
+{
+    ee_put(EE_FAIL_A, auth_fails);
+    ee_put((uint8_t)(EE_FAIL_A + 1u), (uint8_t)~auth_fails);
+    ee_put(EE_FAIL_B, auth_fails);
+    ee_put((uint8_t)(EE_FAIL_B + 1u), (uint8_t)~auth_fails);
+}
+
+static void fails_load(void)
+{
+    /* The larger valid copy: a torn write never forgives a failure. */
+    uint8_t a = hal_eeprom_read(EE_FAIL_A), b = hal_eeprom_read(EE_FAIL_B);
+    uint8_t va = (uint8_t)(a ^ hal_eeprom_read((uint8_t)(EE_FAIL_A + 1u))) == 0xFFu;
+    uint8_t vb = (uint8_t)(b ^ hal_eeprom_read((uint8_t)(EE_FAIL_B + 1u))) == 0xFFu;
+    auth_fails = 0;
+    if (va)
+        auth_fails = a;
+    if (vb && b > auth_fails)
+        auth_fails = b;
+    if (!va && !vb && paired && (a & b & hal_eeprom_read((uint8_t)(EE_FAIL_A + 1u)) &
+                                 hal_eeprom_read((uint8_t)(EE_FAIL_B + 1u))) != 0xFFu)
+        auth_fails = BOARD_FREE_FAILS; /* both copies broken (not erased): start locked */
+}
+
+static void start_lockout(void)
+{
+    uint8_t shift;
+    if (auth_fails < BOARD_FREE_FAILS) {
+        lockout_s = 0;
+        return;
+    }
+    shift = (uint8_t)(auth_fails - BOARD_FREE_FAILS);
+    if (shift > BOARD_LOCKOUT_MAX_SHIFT)
+        shift = BOARD_LOCKOUT_MAX_SHIFT;
+    lockout_s = (uint16_t)(BOARD_LOCKOUT_S << shift);
+}
+
+static void boot_save(void)
+{
+    ee_begin(EE_BOOT_A, EE_BOOT_B, EE_BOOT_DATA);
+    ee_data((uint8_t)(boot_count >> 8));
+    ee_data((uint8_t)(boot_count & 0xFFu));
+    ee_finish();
+}
+
+static void boot_next(void)
+{
+    /* A new boot counter before any nonce of this boot is given out: nonces never repeat. */
+    uint8_t base = ee_newest(EE_BOOT_A, EE_BOOT_B, EE_BOOT_DATA);
+    boot_count = 0;
+    if (base != 0xFFu)
+        boot_count = (uint16_t)(((uint16_t)hal_eeprom_read((uint8_t)(base + 1u)) << 8) |
+                                hal_eeprom_read((uint8_t)(base + 2u)));
+    boot_count++;
+    boot_save();
+    challenge_count = 0;
+}
+
+static uint8_t sched_level(uint8_t i)
+{
+    return hal_eeprom_read((uint8_t)(sched_base + 6u + i));
+}
+
+static void sched_load(void)
+{
+    uint8_t base = ee_newest(EE_SCHED_A, EE_SCHED_B, EE_SCHED_DATA), i, n;
+    sched_count = 0;
+    sched_start = 0;
+    sched_base = base;
+    if (base == 0xFFu)
+        return;
+    n = hal_eeprom_read((uint8_t)(base + 5u));
+    if (n > BOARD_MAX_HOURS)
+        return;
+    for (i = 0; i < 4u; i++)
+        sched_start = (sched_start << 8) | hal_eeprom_read((uint8_t)(base + 1u + i));
+    sched_count = n;
+}
+
+/* New schedule record from ``start`` with ``count`` levels: from rx_buf[1..] when
+ * set_at = 0xFF (LOAD), else the current levels with hour ``set_at`` = rx_buf[0]. */
+static void sched_save(uint32_t start, uint8_t count, uint8_t set_at)
+{
+    uint8_t i, v, old = sched_base, old_count = sched_count;
+    ee_begin(EE_SCHED_A, EE_SCHED_B, EE_SCHED_DATA);
+    ee_data((uint8_t)(start >> 24));
+    ee_data((uint8_t)(start >> 16));
+    ee_data((uint8_t)(start >> 8));
+    ee_data((uint8_t)start);
+    ee_data(count);
+    for (i = 0; i < BOARD_MAX_HOURS; i++) {
+        v = 0;
+        if (set_at == 0xFFu) {
+            if (i < count)
+                v = rx_buf[1u + i];
+        } else if (i == set_at) {
+            v = rx_buf[0];
+        } else if (old != 0xFFu && i < old_count && i < count) {
+            v = hal_eeprom_read((uint8_t)(old + 6u + i));
+        }
+        ee_data(v);
+    }
+    ee_finish();
+    sched_load();
+}
+
+#ifndef __SDCC
+void board_program_pairing(uint16_t new_code, const uint8_t *new_key)
+{
+    uint8_t i;
+    code = new_code;
+    for (i = 0; i < BOARD_KEY_LEN; i++)
+        rx_buf[2u + i] = new_key[i];
+    pair_base = ee_newest(EE_PAIR_A, EE_PAIR_B, EE_PAIR_DATA);
+    pairing_save(1);
+}
+#endif
+
+/* ---- XTEA (Needham & Wheeler 1997), 32 cycles, on xb[0..7] big-endian ---- */
+
+static uint32_t key_word(uint8_t i)
+{
+    uint8_t a = (uint8_t)(pair_base + 3u + (uint8_t)(i << 2));
+    return ((uint32_t)hal_eeprom_read(a) << 24) | ((uint32_t)hal_eeprom_read((uint8_t)(a + 1u)) << 16) |
+           ((uint32_t)hal_eeprom_read((uint8_t)(a + 2u)) << 8) | hal_eeprom_read((uint8_t)(a + 3u));
+}
+
+static uint32_t xv0, xv1, xsum;
+
+static void xtea_block(void)
+{
+    uint8_t i;
+    xv0 = ((uint32_t)xb[0] << 24) | ((uint32_t)xb[1] << 16) | ((uint32_t)xb[2] << 8) | xb[3];
+    xv1 = ((uint32_t)xb[4] << 24) | ((uint32_t)xb[5] << 16) | ((uint32_t)xb[6] << 8) | xb[7];
+    xsum = 0;
+    for (i = 0; i < 32u; i++) {
+        xv0 += (((xv1 << 4) ^ (xv1 >> 5)) + xv1) ^ (xsum + key_word((uint8_t)(xsum & 3u)));
+        xsum += 0x9E3779B9UL;
+        xv1 += (((xv0 << 4) ^ (xv0 >> 5)) + xv0) ^ (xsum + key_word((uint8_t)((xsum >> 11) & 3u)));
+    }
+    xb[0] = (uint8_t)(xv0 >> 24);
+    xb[1] = (uint8_t)(xv0 >> 16);
+    xb[2] = (uint8_t)(xv0 >> 8);
+    xb[3] = (uint8_t)xv0;
+    xb[4] = (uint8_t)(xv1 >> 24);
+    xb[5] = (uint8_t)(xv1 >> 16);
+    xb[6] = (uint8_t)(xv1 >> 8);
+    xb[7] = (uint8_t)xv1;
+}
+
+/* Byte k of the authenticated message: nonce[4] code[2] TYPE arglen SEQ args..., zero padded.
+ * The length sits in the first block, so CBC-MAC over these prefix-free messages is sound. */
+static uint8_t msg_byte(uint8_t k, uint8_t arglen)
+{
+    if (k < 4u)
+        return nonce_b[k];
+    if (k == 4u)
+        return (uint8_t)(code >> 8);
+    if (k == 5u)
+        return (uint8_t)(code & 0xFFu);
+    if (k == 6u)
+        return rx_type;
+    if (k == 7u)
+        return arglen;
+    if (k == 8u)
+        return rx_seq;
+    k = (uint8_t)(k - 9u);
+    return k < arglen ? rx_buf[k] : 0u;
+}
+
+static uint8_t mac_ok(uint8_t arglen)
+{
+    uint8_t k, j, n = (uint8_t)(9u + arglen), diff = 0;
+    for (j = 0; j < 8u; j++)
+        xb[j] = 0;
+    for (k = 0; k < n; k = (uint8_t)(k + 8u)) {
+        for (j = 0; j < 8u; j++)
+            xb[j] ^= msg_byte((uint8_t)(k + j), arglen);
+        xtea_block();
+    }
+    for (j = 0; j < BOARD_MAC_LEN; j++)
+        diff |= (uint8_t)(xb[j] ^ rx_buf[arglen + j]);
+    return diff == 0u;
+}
+
+/* ---- schedule position ---- */
+
+/* Hours since levels[0] began (negative: the plan starts later), clamped to -128..127+. */
+static int16_t sched_pos(void)
+{
+    int32_t d = (int32_t)(now_hour - sched_start);
+    if (d < -255)
+        return -255;
+    if (d > 255)
+        return 255;
+    return (int16_t)d;
+}
+
+static uint8_t hours_left(void)
+{
+    int16_t p;
+    if (!clock_set || !sched_count)
+        return 0;
+    p = sched_pos();
+    if (p < 0)
+        return sched_count;
+    if (p >= (int16_t)sched_count)
+        return 0;
+    return (uint8_t)(sched_count - (uint8_t)p);
+}
+
+static uint8_t waiting(void)
+{
+    return clock_set && sched_count && sched_pos() < 0;
+}
+
+static uint8_t scheduled_level(void)
+{
+    int16_t p;
+    if (!clock_set)
+        return 0;
+    p = sched_pos();
+    if (p >= 0 && p < (int16_t)sched_count)
+        return sched_level((uint8_t)p);
+    return 0;
+}
 
 void board_led_pattern(uint8_t level)
 {
@@ -108,16 +433,9 @@ void board_led_pattern(uint8_t level)
     board_leds[2] = va;
 }
 
-static uint8_t scheduled_level(void)
-{
-    if (!sched_wait && sched_index < sched_count)
-        return sched[sched_index];
-    return 0;
-}
-
 uint8_t board_output_level(void)
 {
-    return (mode == MODE_OPTIMIZED && !sched_wait) ? scheduled_level() : 0u;
+    return mode == MODE_OPTIMIZED ? scheduled_level() : 0u;
 }
 
 static void go_default(uint8_t reason)
@@ -133,67 +451,41 @@ void board_watchdog_reset(void)
 
 static void update_outputs(void)
 {
-    /* Fail-safe first: an optimized board without a plan for this hour lets go. */
+    /* Fail-safe first: an optimized board whose plan has run out lets go. */
     if (mode == MODE_OPTIMIZED && hours_left() == 0u)
         go_default(WHY_SCHEDULE_END);
     board_led_pattern(board_output_level());
     /* Waiting for a plan that starts later: the AC stays on its thermostat until then. */
-    hal_outputs(board_leds[0], board_leds[1], board_leds[2], (mode == MODE_OPTIMIZED && !sched_wait) ? 1u : 0u);
+    hal_outputs(board_leds[0], board_leds[1], board_leds[2], (mode == MODE_OPTIMIZED && !waiting()) ? 1u : 0u);
 }
 
 void board_status(void)
 {
+    int16_t p = sched_pos();
     board_st[ST_PROTO] = BOARD_PROTO_VERSION;
     board_st[ST_FW_MAJOR] = BOARD_FW_MAJOR;
     board_st[ST_FW_MINOR] = BOARD_FW_MINOR;
     board_st[ST_MODE] = mode;
     board_st[ST_WHY] = why;
-    board_st[ST_FLAGS] = (uint8_t)((logged_in ? 1u : 0u) | (sched_count ? 2u : 0u) | (lockout_s ? 4u : 0u) |
-                              (seq_valid ? 8u : 0u) | (sched_wait ? 16u : 0u));
+    board_st[ST_FLAGS] = (uint8_t)((paired ? 1u : 0u) | (sched_count ? 2u : 0u) | (lockout_s ? 4u : 0u) |
+                                   (seq_valid ? 8u : 0u) | (waiting() ? 16u : 0u) | (clock_set ? 32u : 0u));
     board_st[ST_HOUR] = clock_h;
     board_st[ST_MINUTE] = clock_m;
     board_st[ST_SECOND] = clock_s;
-    board_st[ST_INDEX] = sched_index;
+    board_st[ST_INDEX] = (clock_set && p > 0) ? (uint8_t)p : 0u;
     board_st[ST_HOURS_LEFT] = hours_left();
     board_st[ST_LEVEL] = scheduled_level();
     board_st[ST_OUTPUT] = board_output_level();
     board_st[ST_LAST_ERROR] = last_error;
     board_st[ST_TIMEOUT_MIN] = timeout_min;
-    board_st[ST_START_HOUR] = sched_start;
+    board_st[ST_START_HOUR] = (uint8_t)(sched_start % 24u);
     board_st[ST_COUNT] = sched_count;
     board_st[ST_LAST_SEQ] = last_seq;
     board_st[ST_LINK_ERRORS] = (uint8_t)(link_errors >> 8);
     board_st[ST_LINK_ERRORS + 1] = (uint8_t)(link_errors & 0xFFu);
-}
-
-static void load_code(void)
-{
-    uint8_t hi = hal_eeprom_read(EE_CODE_HI);
-    uint8_t lo = hal_eeprom_read(EE_CODE_LO);
-    uint8_t check = hal_eeprom_read(EE_CODE_CHECK);
-    if ((uint8_t)(hi ^ lo ^ EE_CHECK_SALT) == check) {
-        code = (uint16_t)(((uint16_t)hi << 8) | lo);
-    } else {
-        /* Erased or torn EEPROM: fall back to the factory code and store it. */
-        code = BOARD_FACTORY_CODE;
-        hi = (uint8_t)(code >> 8);
-        lo = (uint8_t)(code & 0xFFu);
-        hal_eeprom_write(EE_CODE_HI, hi);
-        hal_eeprom_write(EE_CODE_LO, lo);
-        hal_eeprom_write(EE_CODE_CHECK, (uint8_t)(hi ^ lo ^ EE_CHECK_SALT));
-    }
-}
-
-static void store_code(uint16_t value)
-{
-    uint8_t hi = (uint8_t)(value >> 8);
-    uint8_t lo = (uint8_t)(value & 0xFFu);
-    /* Invalidate first so a power cut mid-write leaves the factory code, never a mix. */
-    hal_eeprom_write(EE_CODE_CHECK, (uint8_t)~(hal_eeprom_read(EE_CODE_HI) ^ hal_eeprom_read(EE_CODE_LO) ^ EE_CHECK_SALT));
-    hal_eeprom_write(EE_CODE_HI, hi);
-    hal_eeprom_write(EE_CODE_LO, lo);
-    hal_eeprom_write(EE_CODE_CHECK, (uint8_t)(hi ^ lo ^ EE_CHECK_SALT));
-    code = value;
+    board_st[ST_AUTH_FAILS] = auth_fails;
+    board_st[ST_LOCKOUT_S] = (uint8_t)(lockout_s >> 8);
+    board_st[ST_LOCKOUT_S + 1] = (uint8_t)(lockout_s & 0xFFu);
 }
 
 void board_init(void)
@@ -202,13 +494,9 @@ void board_init(void)
     rx_idle = 0;
     seq_valid = 0;
     last_seq = 0;
-    logged_in = 0;
-    wrong_codes = 0;
-    lockout_s = 0;
-    sched_start = 0;
-    sched_count = 0;
-    sched_index = 0;
-    sched_wait = 0;
+    nonce_live = 0;
+    clock_set = 0;
+    now_hour = 0;
     clock_h = 0;
     clock_m = 0;
     clock_s = 0;
@@ -218,7 +506,11 @@ void board_init(void)
     last_error = ERR_NONE;
     link_errors = 0;
     go_default(WHY_POWER_ON);
-    load_code();
+    pairing_load();
+    fails_load();
+    start_lockout(); /* a reset restarts the delay, it does not end it */
+    boot_next();
+    sched_load();    /* kept, but placed only once TIME tells the board the date */
     update_outputs();
 }
 
@@ -236,6 +528,7 @@ static void tx_begin(uint8_t type, uint8_t len)
     hal_uart_send(BOARD_SYNC2);
     tx_crc = CRC16_INIT;
     tx_byte(len);
+    tx_byte((uint8_t)~len);
     tx_byte(rx_seq);
     tx_byte(type);
 }
@@ -258,39 +551,12 @@ static void reply_short(uint8_t type, uint8_t reason)
     tx_end();
 }
 
-/* ---- commands ---- */
-
-static uint8_t hours_from(uint8_t from, uint8_t to)
-{
-    /* (to - from) mod 24 for hours of day 0..23 */
-    return to >= from ? (uint8_t)(to - from) : (uint8_t)(to + 24u - from);
-}
-
-static uint8_t cmd_login(void)
-{
-    uint16_t given;
-    if (rx_len != 2u)
-        return ERR_BAD_LENGTH;
-    if (lockout_s)
-        return ERR_LOCKED_OUT;
-    given = (uint16_t)(((uint16_t)rx_buf[0] << 8) | rx_buf[1]);
-    if (given != code) {
-        logged_in = 0;
-        if (++wrong_codes >= BOARD_MAX_WRONG_CODES) {
-            wrong_codes = 0;
-            lockout_s = BOARD_LOCKOUT_S;
-        }
-        return ERR_WRONG_CODE;
-    }
-    wrong_codes = 0;
-    logged_in = 1;
-    return ERR_NONE;
-}
+/* ---- commands (rx_len = argument bytes here, the MAC already checked and cut) ---- */
 
 static uint8_t cmd_load(void)
 {
     uint8_t i, count;
-    if (rx_len < 2u)
+    if (rx_len < 2u || rx_len > 1u + BOARD_MAX_HOURS)
         return ERR_BAD_LENGTH;
     count = (uint8_t)(rx_len - 1u);
     if (rx_buf[0] > 23u)
@@ -301,30 +567,23 @@ static uint8_t cmd_load(void)
     /* Validated as a whole before anything is touched: all or nothing.
      * rx_buf[0] = hours from the board's current hour until levels[0] begins:
      * "start at 15:00" sent at 14:30 is 1, never "23 hours ago". */
-    for (i = 0; i < count; i++)
-        sched[i] = rx_buf[1u + i];
-    sched_wait = rx_buf[0];
-    sched_start = (uint8_t)(clock_h + sched_wait);
-    if (sched_start >= 24u)
-        sched_start = (uint8_t)(sched_start - 24u);
-    sched_count = count;
-    sched_index = 0;
+    sched_save(now_hour + rx_buf[0], count, 0xFFu);
+    /* Only an authenticated schedule push proves the PC is alive. */
+    idle_s = 0;
+    idle_min = 0;
     return ERR_NONE;
 }
 
 static uint8_t cmd_set_level(void)
 {
-    if (rx_len != 1u)
-        return ERR_BAD_LENGTH;
     if (rx_buf[0] > BOARD_MAX_LEVEL)
         return ERR_BAD_VALUE;
-    if (hours_left() == 0u || sched_wait) {
-        sched_wait = 0;
-        sched_start = clock_h;
-        sched_count = 1;
-        sched_index = 0;
-    }
-    sched[sched_index] = rx_buf[0];
+    if (!clock_set)
+        return ERR_NO_SCHEDULE;
+    if (hours_left() == 0u || waiting())
+        sched_save(now_hour, 1, 0);
+    else
+        sched_save(sched_start, sched_count, (uint8_t)sched_pos());
     mode = MODE_OPTIMIZED;
     why = WHY_NONE;
     return ERR_NONE;
@@ -332,8 +591,6 @@ static uint8_t cmd_set_level(void)
 
 static uint8_t cmd_set_mode(void)
 {
-    if (rx_len != 1u)
-        return ERR_BAD_LENGTH;
     if (rx_buf[0] == MODE_DEFAULT) {
         go_default(WHY_COMMAND);
         return ERR_NONE;
@@ -349,51 +606,82 @@ static uint8_t cmd_set_mode(void)
 
 static uint8_t cmd_time(void)
 {
-    uint8_t ahead;
-    int16_t pos; /* hours since levels[0] began; negative while waiting */
-    if (rx_len != 3u)
-        return ERR_BAD_LENGTH;
-    if (rx_buf[0] > 23u || rx_buf[1] > 59u || rx_buf[2] > 59u)
+    /* day u16 (days since 2000-01-01), hour, minute, second. The schedule's place
+     * follows from the date and hour, so a correction either way is exact. */
+    uint16_t day = (uint16_t)(((uint16_t)rx_buf[0] << 8) | rx_buf[1]);
+    if (rx_buf[2] > 23u || rx_buf[3] > 59u || rx_buf[4] > 59u)
         return ERR_BAD_VALUE;
-    /* Move the schedule by the signed hour difference (-12..+11), so a clock
-     * that ran a little fast or slow does not skip a day. */
-    ahead = hours_from(clock_h, rx_buf[0]);
-    pos = (int16_t)sched_index - (int16_t)sched_wait;
-    if (ahead < 12u)
-        pos += ahead;
-    else
-        pos -= (int16_t)(24u - ahead);
-    if (pos < 0) {
-        sched_wait = (uint8_t)(-pos);
-        sched_index = 0;
-    } else {
-        sched_wait = 0;
-        sched_index = pos > (int16_t)sched_count ? sched_count : (uint8_t)pos;
-    }
-    clock_h = rx_buf[0];
-    clock_m = rx_buf[1];
-    clock_s = rx_buf[2];
+    now_hour = (uint32_t)day * 24u + rx_buf[2];
+    clock_h = rx_buf[2];
+    clock_m = rx_buf[3];
+    clock_s = rx_buf[4];
+    clock_set = 1;
     return ERR_NONE;
 }
 
-static uint8_t run_sequenced(void)
+static uint8_t cmd_set_code(void)
 {
-    if (rx_type == CMD_LOGIN)
-        return cmd_login();
-    if (rx_type == CMD_LOGOUT) {
-        logged_in = 0;
-        return rx_len ? ERR_BAD_LENGTH : ERR_NONE;
+    /* The new code travels XOR-ed with E_K(nonce | "CODE"): never in clear. */
+    uint8_t j;
+    for (j = 0; j < 4u; j++)
+        xb[j] = nonce_b[j];
+    xb[4] = 'C';
+    xb[5] = 'O';
+    xb[6] = 'D';
+    xb[7] = 'E';
+    xtea_block();
+    code = (uint16_t)(((uint16_t)(rx_buf[0] ^ xb[0]) << 8) | (uint8_t)(rx_buf[1] ^ xb[1]));
+    pairing_save(0);
+    return ERR_NONE;
+}
+
+/* Argument bytes (without the MAC) of the authenticated commands, VARIABLE_LEN for LOAD. */
+static uint8_t arg_len(uint8_t type)
+{
+    switch (type) {
+    case CMD_LOGIN: return 0;
+    case CMD_SET_CODE: return 2;
+    case CMD_LOAD: return VARIABLE_LEN;
+    case CMD_SET_LEVEL: return 1;
+    case CMD_SET_MODE: return 1;
+    case CMD_TIME: return 5;
+    case CMD_SET_TIMEOUT: return 1;
+    default: return 0xFEu; /* not an authenticated command */
     }
-    if (rx_type > CMD_SET_TIMEOUT || rx_type == 0u)
+}
+
+static uint8_t run_authenticated(void)
+{
+    uint8_t want = arg_len(rx_type), args;
+    if (want == 0xFEu)
         return ERR_UNKNOWN_COMMAND;
-    if (!logged_in)
-        return ERR_NOT_LOGGED_IN;
+    if (rx_len < BOARD_MAC_LEN)
+        return ERR_BAD_LENGTH;
+    args = (uint8_t)(rx_len - BOARD_MAC_LEN);
+    if (want != VARIABLE_LEN && args != want)
+        return ERR_BAD_LENGTH;
+    if (!paired)
+        return ERR_NOT_PAIRED;
+    if (lockout_s)
+        return ERR_LOCKED_OUT;
+    if (!nonce_live)
+        return ERR_NO_CHALLENGE;
+    nonce_live = 0; /* one command per challenge, right or wrong */
+    /* Count the attempt as failed *before* checking it: cutting the power once the
+     * answer is known cannot erase a failure. A good MAC clears the count again. */
+    if (auth_fails != 0xFFu)
+        auth_fails++;
+    fails_save();
+    if (!mac_ok(args)) {
+        start_lockout();
+        return ERR_AUTH;
+    }
+    auth_fails = 0;
+    fails_save();
+    rx_len = args;
     switch (rx_type) {
     case CMD_SET_CODE:
-        if (rx_len != 2u)
-            return ERR_BAD_LENGTH;
-        store_code((uint16_t)(((uint16_t)rx_buf[0] << 8) | rx_buf[1]));
-        return ERR_NONE;
+        return cmd_set_code();
     case CMD_LOAD:
         return cmd_load();
     case CMD_SET_LEVEL:
@@ -403,27 +691,34 @@ static uint8_t run_sequenced(void)
     case CMD_TIME:
         return cmd_time();
     case CMD_SET_TIMEOUT:
-        if (rx_len != 1u)
-            return ERR_BAD_LENGTH;
         if (rx_buf[0] == 0u)
             return ERR_BAD_VALUE;
         timeout_min = rx_buf[0];
         return ERR_NONE;
-    default:
-        return ERR_UNKNOWN_COMMAND;
+    default: /* CMD_LOGIN: the MAC was the point */
+        return ERR_NONE;
     }
+}
+
+static uint8_t cmd_pair(void)
+{
+    if (rx_len != 2u + BOARD_KEY_LEN)
+        return ERR_BAD_LENGTH;
+    if (paired)
+        return ERR_PAIRED; /* once; re-pairing means erasing the EEPROM with a programmer */
+    code = (uint16_t)(((uint16_t)rx_buf[0] << 8) | rx_buf[1]);
+    pairing_save(1);
+    auth_fails = 0;
+    fails_save();
+    return ERR_NONE;
 }
 
 static void handle_frame(void)
 {
     uint8_t i, reason, ahead;
 
-    /* Any good frame proves the PC is alive. */
-    idle_s = 0;
-    idle_min = 0;
-
-    if (rx_type == CMD_STATUS || rx_type == CMD_READ) {
-        /* Read-only: answered every time, no sequence check. */
+    if (rx_type == CMD_STATUS || rx_type == CMD_READ || rx_type == CMD_CHALLENGE) {
+        /* Read-only: answered every time, no sequence check, no effect on the link timeout. */
         if (rx_len != 0u) {
             reply_short((uint8_t)(rx_type | REPLY_NAK), ERR_BAD_LENGTH);
             return;
@@ -433,12 +728,28 @@ static void handle_frame(void)
             tx_begin(CMD_STATUS | REPLY_ACK, STATUS_LEN);
             for (i = 0; i < STATUS_LEN; i++)
                 tx_byte(board_st[i]);
-        } else {
+        } else if (rx_type == CMD_READ) {
             tx_begin(CMD_READ | REPLY_ACK, (uint8_t)(2u + sched_count));
-            tx_byte(sched_start);
+            tx_byte((uint8_t)(sched_start % 24u));
             tx_byte(sched_count);
             for (i = 0; i < sched_count; i++)
-                tx_byte(sched[i]);
+                tx_byte(sched_level(i));
+        } else {
+            if (!nonce_live) {
+                /* A retried CHALLENGE gets the same nonce until one command uses it. */
+                if (++challenge_count == 0u) {
+                    boot_count++;
+                    boot_save();
+                }
+                nonce_b[0] = (uint8_t)(boot_count >> 8);
+                nonce_b[1] = (uint8_t)(boot_count & 0xFFu);
+                nonce_b[2] = (uint8_t)(challenge_count >> 8);
+                nonce_b[3] = (uint8_t)(challenge_count & 0xFFu);
+                nonce_live = 1;
+            }
+            tx_begin(CMD_CHALLENGE | REPLY_ACK, 4);
+            for (i = 0; i < 4u; i++)
+                tx_byte(nonce_b[i]);
         }
         tx_end();
         return;
@@ -460,7 +771,7 @@ static void handle_frame(void)
         return;
     }
 
-    reason = run_sequenced();
+    reason = rx_type == CMD_PAIR ? cmd_pair() : run_authenticated();
     seq_valid = 1;
     last_seq = rx_seq;
     last_crc = rx_crc;
@@ -494,6 +805,16 @@ void board_rx_byte(uint8_t byte)
         }
         rx_len = byte;
         rx_crc = crc16_update(CRC16_INIT, byte);
+        rx_state = RX_NLEN;
+        break;
+    case RX_NLEN:
+        /* LEN and its complement: a slipped byte cannot reframe a valid command. */
+        if ((uint8_t)(byte ^ rx_len) != 0xFFu) {
+            note_error(ERR_LEN_CHECK);
+            rx_state = byte == BOARD_SYNC1 ? RX_SYNC2 : RX_HUNT;
+            break;
+        }
+        rx_crc = crc16_update(rx_crc, byte);
         rx_state = RX_SEQ;
         break;
     case RX_SEQ:
@@ -551,10 +872,7 @@ void board_tick_second(void)
             clock_m = 0;
             if (++clock_h >= 24u)
                 clock_h = 0;
-            if (sched_wait)
-                sched_wait--;
-            else if (sched_index < sched_count)
-                sched_index++;
+            now_hour++;
         }
     }
     if (++idle_s >= 60u) {
@@ -562,10 +880,7 @@ void board_tick_second(void)
         if (idle_min != 0xFFu)
             idle_min++;
     }
-    if (idle_min >= timeout_min) {
-        if (mode == MODE_OPTIMIZED)
-            go_default(WHY_LINK_TIMEOUT);
-        logged_in = 0; /* a silent PC must log in again */
-    }
+    if (idle_min >= timeout_min && mode == MODE_OPTIMIZED)
+        go_default(WHY_LINK_TIMEOUT);
     update_outputs();
 }

@@ -6,28 +6,27 @@
 #define ALM_BOARD_H
 #include <stdint.h>
 
-#define BOARD_PROTO_VERSION 1
-#define BOARD_FW_MAJOR 1
+#define BOARD_PROTO_VERSION 2
+#define BOARD_FW_MAJOR 2
 #define BOARD_FW_MINOR 0
-
-#ifndef BOARD_FACTORY_CODE
-#define BOARD_FACTORY_CODE 1234u /* used when the EEPROM holds no valid code */
-#endif
 
 #define BOARD_SYNC1 0xA5u
 #define BOARD_SYNC2 0x5Au
 #define BOARD_MAX_HOURS 48u
-#define BOARD_MAX_PAYLOAD (1u + BOARD_MAX_HOURS)
+#define BOARD_MAC_LEN 4u           /* XTEA-CBC-MAC tag bytes at the end of an authenticated payload */
+#define BOARD_KEY_LEN 16u          /* pairing key, 128 bits (XTEA) */
+#define BOARD_MAX_PAYLOAD (1u + BOARD_MAX_HOURS + BOARD_MAC_LEN)
 #define BOARD_MAX_LEVEL 20u
 #define BOARD_FRAME_GAP_TICKS 5u   /* 10 ms ticks of silence that abort a partial frame */
 #define BOARD_DEFAULT_TIMEOUT_MIN 90u
-#define BOARD_MAX_WRONG_CODES 3u
-#define BOARD_LOCKOUT_S 30u
+#define BOARD_FREE_FAILS 3u        /* failed authentications before the lockout starts */
+#define BOARD_LOCKOUT_S 30u        /* first lockout; doubles with each further failure */
+#define BOARD_LOCKOUT_MAX_SHIFT 7u /* ... up to 30 s << 7 = 64 min */
 
 /* Requests (PC -> board). Reply type: ACK = cmd | 0x80, NAK = cmd | 0xC0. */
 #define CMD_STATUS 0x01u
-#define CMD_LOGIN 0x02u
-#define CMD_LOGOUT 0x03u
+#define CMD_CHALLENGE 0x02u
+#define CMD_LOGIN 0x03u     /* authenticated, changes nothing: checks code and key */
 #define CMD_SET_CODE 0x04u
 #define CMD_LOAD 0x05u
 #define CMD_READ 0x06u
@@ -35,6 +34,7 @@
 #define CMD_SET_MODE 0x08u
 #define CMD_TIME 0x09u
 #define CMD_SET_TIMEOUT 0x0Au
+#define CMD_PAIR 0x0Bu      /* unpaired board only: code + key, once */
 #define REPLY_ACK 0x80u
 #define REPLY_NAK 0xC0u
 
@@ -43,17 +43,20 @@
 #define ERR_UNKNOWN_COMMAND 0x01u
 #define ERR_BAD_LENGTH 0x02u
 #define ERR_BAD_VALUE 0x03u
-#define ERR_NOT_LOGGED_IN 0x04u
-#define ERR_WRONG_CODE 0x05u
+#define ERR_NO_CHALLENGE 0x04u
+#define ERR_AUTH 0x05u
 #define ERR_NO_SCHEDULE 0x06u
 #define ERR_LOCKED_OUT 0x07u
 #define ERR_STALE_SEQ 0x08u
+#define ERR_NOT_PAIRED 0x09u
+#define ERR_PAIRED 0x0Au
 /* Link errors: never sent in a NAK (the frame cannot be trusted), only counted. */
 #define ERR_CRC 0x10u
 #define ERR_FRAME_TIMEOUT 0x11u
 #define ERR_TOO_LONG 0x12u
 #define ERR_OVERRUN 0x13u
 #define ERR_FRAMING 0x14u
+#define ERR_LEN_CHECK 0x15u
 
 #define MODE_DEFAULT 0u
 #define MODE_OPTIMIZED 1u
@@ -66,14 +69,29 @@
 #define WHY_COMMAND 4u
 #define WHY_WATCHDOG 5u
 
-#define STATUS_LEN 20u
+/* EEPROM map: each record twice (slot A, slot B) as [seq][data][CRC-16 over seq+data];
+ * a write goes to the slot not holding the newest valid copy, so a torn write leaves
+ * the old record. The failure counter is two [value][~value] pairs. */
+#define EE_PAIR_A 0x00u
+#define EE_PAIR_B 0x18u
+#define EE_PAIR_DATA 18u   /* code u16, key 16 */
+#define EE_FAIL_A 0x30u
+#define EE_FAIL_B 0x32u
+#define EE_BOOT_A 0x34u
+#define EE_BOOT_B 0x3Au
+#define EE_BOOT_DATA 2u    /* boot counter u16: the high half of every nonce */
+#define EE_SCHED_A 0x40u
+#define EE_SCHED_B 0x80u
+#define EE_SCHED_DATA (5u + BOARD_MAX_HOURS) /* start (hours since 2000-01-01) u32, count, levels */
+
+#define STATUS_LEN 23u
 #define ST_PROTO 0
 #define ST_FW_MAJOR 1
 #define ST_FW_MINOR 2
 #define ST_MODE 3
 #define ST_WHY 4
-#define ST_FLAGS 5 /* bit0 logged in, bit1 schedule loaded, bit2 locked out, bit3 seq valid,
-                    * bit4 waiting: the schedule starts at a later hour */
+#define ST_FLAGS 5 /* bit0 paired, bit1 schedule loaded, bit2 locked out, bit3 seq valid,
+                    * bit4 waiting: the schedule starts at a later hour, bit5 clock set */
 #define ST_HOUR 6
 #define ST_MINUTE 7
 #define ST_SECOND 8
@@ -87,6 +105,8 @@
 #define ST_COUNT 16
 #define ST_LAST_SEQ 17
 #define ST_LINK_ERRORS 18 /* 2 bytes, big-endian, saturating */
+#define ST_AUTH_FAILS 20  /* failed authentications since the last good one (kept in EEPROM) */
+#define ST_LOCKOUT_S 21   /* 2 bytes, big-endian: seconds until authenticated commands are heard again */
 
 void board_init(void);                 /* power-on / reset */
 void board_rx_byte(uint8_t byte);      /* feed one received byte */
@@ -94,6 +114,8 @@ void board_tick_10ms(void);            /* real-time tick: frame gap timer */
 void board_tick_second(void);          /* board clock: hour stepping, link timeout */
 void board_link_error(uint8_t err);    /* HAL-detected error (ERR_OVERRUN, ERR_FRAMING): counted, parser reset */
 void board_watchdog_reset(void);       /* after board_init: the reset was the watchdog's */
+/* Like a PIC programmer writing the EEPROM: pairing record (code + key) into slot A. */
+void board_program_pairing(uint16_t code, const uint8_t *key);
 void board_status(void);               /* fill board_st[] as in the STATUS reply */
 extern uint8_t board_st[STATUS_LEN];
 uint8_t board_output_level(void);

@@ -1,7 +1,10 @@
 /* Host HAL: the board core on a POSIX pseudo-terminal (the virtual board).
  *
- *   alm-board-host [--code N] [--eeprom FILE] [--speed X]
+ *   alm-board-host [--code N --key HEX32] [--eeprom FILE] [--speed X]
  *
+ * --code/--key program the pairing record into the EEPROM like a PIC programmer
+ * would (the key may also come from $ALM_SHEET_BOARD_KEY); without them the board
+ * keeps what the EEPROM file holds, or starts unpaired (erased).
  * Prints the slave device path as its first line, then one line per state
  * change. --speed X runs the board clock X times faster than real time (the
  * frame-gap timer stays real-time so frames still parse). SIGUSR1 resets the
@@ -130,7 +133,7 @@ static void print_state(int force)
     for (i = 0; i < BOARD_MAX_LEVEL; i++)
         leds[i] = i < board_st[ST_OUTPUT] ? '#' : '.';
     leds[BOARD_MAX_LEVEL] = '\0';
-    printf("%02u:%02u:%02u mode=%s reason=%s hour=%u index=%u left=%u level=%u leds=%s relay=%s login=%s\n",
+    printf("%02u:%02u:%02u mode=%s reason=%s hour=%u index=%u left=%u level=%u leds=%s relay=%s paired=%s\n",
            board_st[ST_HOUR], board_st[ST_MINUTE], board_st[ST_SECOND], mode_name(board_st[ST_MODE]),
            why_name(board_st[ST_WHY]), board_st[ST_HOUR], board_st[ST_INDEX], board_st[ST_HOURS_LEFT],
            board_st[ST_OUTPUT], leds, board_st[ST_MODE] == MODE_OPTIMIZED ? "on" : "off",
@@ -152,13 +155,15 @@ static void on_stop(int sig)
 
 static void usage(void)
 {
-    fprintf(stderr, "alm-sheet: error: board-sim: usage: alm-board-host [--code N] [--eeprom FILE] [--speed X]\n");
+    fprintf(stderr, "alm-sheet: error: board-sim: usage: alm-board-host [--code N --key HEX32] [--eeprom FILE] [--speed X]\n");
     exit(2);
 }
 
 int main(int argc, char **argv)
 {
     long code = -1;
+    const char *key_hex = getenv("ALM_SHEET_BOARD_KEY");
+    uint8_t key[BOARD_KEY_LEN];
     double speed = 1.0;
     int slave_fd, i;
     const char *slave;
@@ -175,6 +180,8 @@ int main(int argc, char **argv)
                 fprintf(stderr, "alm-sheet: error: board-sim: --code must be 0..65535\n");
                 return 2;
             }
+        } else if (!strcmp(argv[i], "--key") && i + 1 < argc) {
+            key_hex = argv[++i];
         } else if (!strcmp(argv[i], "--eeprom") && i + 1 < argc) {
             eeprom_path = argv[++i];
         } else if (!strcmp(argv[i], "--speed") && i + 1 < argc) {
@@ -201,13 +208,6 @@ int main(int argc, char **argv)
                         eeprom_path, (unsigned)sizeof eeprom);
                 return 2;
             }
-            if (code < 0 && !(eeprom[0] == 0xFF && eeprom[1] == 0xFF && eeprom[2] == 0xFF) &&
-                eeprom[2] != (uint8_t)(eeprom[0] ^ eeprom[1] ^ 0xA5u)) {
-                fprintf(stderr, "alm-sheet: error: board-sim: %s: the activation code fails its check byte "
-                                "(not an EEPROM image of this board); give --code N to program one\n",
-                        eeprom_path);
-                return 2;
-            }
         } else if (errno != ENOENT) {
             fprintf(stderr, "alm-sheet: error: board-sim: cannot read %s: %s\n", eeprom_path, strerror(errno));
             return 2;
@@ -220,11 +220,29 @@ int main(int argc, char **argv)
         }
     }
     if (code >= 0) {
-        /* Program the EEPROM like a PIC programmer would: code + check byte. */
-        uint8_t hi = (uint8_t)(code >> 8), lo = (uint8_t)(code & 0xFF);
-        hal_eeprom_write(0, hi);
-        hal_eeprom_write(1, lo);
-        hal_eeprom_write(2, (uint8_t)(hi ^ lo ^ 0xA5u));
+        /* Program the pairing record like a PIC programmer would (an erased EEPROM first). */
+        size_t k;
+        if (!key_hex || strlen(key_hex) != 2 * BOARD_KEY_LEN) {
+            fprintf(stderr, "alm-sheet: error: board-sim: --code needs a pairing key of 32 hex digits "
+                            "(--key or $ALM_SHEET_BOARD_KEY)\n");
+            return 2;
+        }
+        for (k = 0; k < BOARD_KEY_LEN; k++) {
+            unsigned v;
+            if (sscanf(key_hex + 2 * k, "%2x", &v) != 1 || !strchr("0123456789abcdefABCDEF", key_hex[2 * k]) ||
+                !strchr("0123456789abcdefABCDEF", key_hex[2 * k + 1])) {
+                fprintf(stderr, "alm-sheet: error: board-sim: --key must be 32 hex digits\n");
+                return 2;
+            }
+            key[k] = (uint8_t)v;
+        }
+        memset(eeprom, 0xFF, sizeof eeprom);
+        board_program_pairing((uint16_t)code, key);
+        if (eeprom_path && (errno = eeprom_save()) != 0) {
+            fprintf(stderr, "alm-sheet: error: board-sim: cannot save the EEPROM to %s: %s\n", eeprom_path,
+                    strerror(errno));
+            return 2;
+        }
     }
 
     master_fd = posix_openpt(O_RDWR | O_NOCTTY);
