@@ -39,6 +39,15 @@ def boston_days():
                       "boston_temperature_hourly_2020-08-01_2020-09-16.csv", "KBOS")
 
 
+# Pairing key of the virtual boards in tests (VirtualBoard(code=...) and the client read it).
+TEST_BOARD_KEY = "00112233445566778899aabbccddeeff"
+
+
+@pytest.fixture(autouse=True)
+def _board_key(monkeypatch):
+    monkeypatch.setenv("ALM_SHEET_BOARD_KEY", TEST_BOARD_KEY)
+
+
 @pytest.fixture
 def run_cli(capsys):
     """Run the alm-sheet CLI in-process; returns (exit code, stdout, stderr)."""

@@ -63,7 +63,8 @@ def test_push_refuses_a_workbook_that_was_not_optimized(tmp_path, vboard, capsys
 def test_wrong_code_is_refused_and_reported(vboard, capsys):
     rc, out, err = run_cli(capsys, "push", "--levels", "5,6,7", "--port", vboard.port, "--code", 1111)
     assert rc == WrongCodeError.exit_code
-    assert err.strip() == f"alm-sheet: error: board on {vboard.port} refused login: wrong activation code"
+    assert err.strip() == (f"alm-sheet: error: board on {vboard.port} refused login: "
+                           "wrong activation code or pairing key")
     rc, out, err = run_cli(capsys, "board", "mode", "optimized", "--port", vboard.port, "--code", 1111)
     assert rc != 0
     rc, out, err = run_cli(capsys, "board", "status", "--port", vboard.port)
@@ -111,7 +112,7 @@ def test_fail_safe_after_link_timeout_with_accelerated_clock():
         with BoardClient(vb.port) as board:
             st = board.status()
             assert st.mode == "default" and st.default_reason == "link-timeout"
-            assert not st.logged_in
+            assert st.paired  # no session to lose: the next push needs no new pairing
             assert board.read_schedule() == (12, [12] * 24)  # last good schedule kept
 
 
@@ -149,13 +150,14 @@ def test_board_sim_command_prints_device_first(tmp_path):
     try:
         port = proc.stdout.readline().strip()
         assert port.startswith("/dev/pts/")
-        assert "mode=default reason=power-on" in proc.stdout.readline()
+        first = proc.stdout.readline()
+        assert "mode=default reason=power-on" in first and "paired=yes" in first
         with BoardClient(port) as board:
             board.login(77)
-            board.set_level(6)
-        later = [proc.stdout.readline() for _ in range(2)]  # login, then level 6
-        assert "login=yes" in later[0]
-        assert "mode=optimized" in later[1] and "level=6 leds=######.............. relay=on" in later[1]
+            board.set_level(6)  # syncs the clock first, then level 6
+        later = [proc.stdout.readline() for _ in range(3)]  # login (last SEQ), clock, level 6
+        assert f"hour={dt.datetime.now().hour} " in later[1] and "mode=default" in later[1]
+        assert "mode=optimized" in later[2] and "level=6 leds=######.............. relay=on" in later[2]
     finally:
         proc.terminate()
         proc.wait(5)

@@ -215,7 +215,7 @@ def test_board_sim_refuses_an_eeprom_it_cannot_keep_or_read(tmp_path):
     foreign = tmp_path / "foreign.bin"
     foreign.write_bytes(bytes(range(256)))
     proc = sim("--eeprom", foreign)
-    assert proc.returncode == 2 and "the activation code fails its check byte" in proc.stderr
+    assert proc.returncode == 2 and "has no valid pairing record" in proc.stderr
     assert garbage.read_bytes() == b"not an eeprom\n" * 5 and foreign.read_bytes() == bytes(range(256))
     with pytest.raises(Exception, match="virtual board did not start: board-sim: .* is not an EEPROM image"):
         VirtualBoard(eeprom=garbage).start()

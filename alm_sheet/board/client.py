@@ -7,6 +7,7 @@ sequence number, so the board answers a retry without applying it twice).
 
 import datetime as _dt
 import errno
+import os
 import random
 import time
 
@@ -30,6 +31,10 @@ BAUDRATE = 9600
 DEFAULT_TIMEOUT_S = 0.3
 USB_LATENCY_S = 0.032  # USB serial adapters hold bytes up to 16 ms (FTDI latency timer), both ways
 DEFAULT_RETRIES = 4
+KEY_ENV = "ALM_SHEET_BOARD_KEY"  # the pairing key, 32 hex digits
+# An authenticated command may write EEPROM before it answers (~4 ms a byte; LOAD up to 60 bytes).
+EEPROM_S = {P.CMD_LOAD: 0.3, P.CMD_SET_CODE: 0.15, P.CMD_SET_LEVEL: 0.3, P.CMD_PAIR: 0.15}
+EEPROM_AUTH_S = 0.04  # the failure counter is written (and cleared) around every MAC check
 
 
 class BoardError(AlmSheetError):
@@ -59,7 +64,7 @@ class NakError(BoardError):
 
 
 class WrongCodeError(NakError):
-    """Login with a wrong activation code."""
+    """The board refused the MAC: wrong activation code or pairing key."""
 
     exit_code = 6
 
@@ -97,7 +102,10 @@ class BoardClient:
     to inject faults). ``stats`` counts frames, retries and bad replies.
     """
 
-    def __init__(self, port, timeout=DEFAULT_TIMEOUT_S, retries=DEFAULT_RETRIES):
+    def __init__(self, port, timeout=DEFAULT_TIMEOUT_S, retries=DEFAULT_RETRIES, key=None):
+        self.key = None if key is None and not os.environ.get(KEY_ENV) else parse_key(
+            key if key is not None else os.environ[KEY_ENV], "--key" if key is not None else f"${KEY_ENV}")
+        self.code = None
         self.timeout = float(timeout)
         self.retries = int(retries)
         if not (self.timeout > 0 and self.retries >= 0):  # also refuses NaN
@@ -148,15 +156,19 @@ class BoardClient:
                 if frame.seq == seq and frame.kind in want:
                     return frame
 
-    def transact(self, command, payload=b"", _resynced=False):
+    def transact(self, command, payload=b"", _resynced=False, nonce=None):
         """Send one command and return the ACK payload; raise NakError on a NAK.
 
-        Sequenced commands get a new sequence number; retries reuse it.
+        Sequenced commands get a new sequence number; retries reuse it. With ``nonce``
+        (authenticated commands) ``payload`` is the arguments and the MAC is appended.
         """
         if command in P.SEQUENCED:
             if not self._synced:
                 self._sync_seq()
             self.seq = (self.seq + 1) & 0xFF
+        args = payload
+        if nonce is not None:
+            payload = bytes(args) + P.mac(self.key, nonce, self.code, command, self.seq, args)
         frame = P.encode_frame(self.seq, command, payload)
         seq = self.seq
         for attempt in range(self.retries + 1):
@@ -172,6 +184,7 @@ class BoardClient:
                 raise PortError(f"lost the port {self.url}: {exc}") from None
             self.stats["frames"] += 1
             wire = P.wire_seconds(len(frame) + P.MAX_REPLY.get(command, P.SHORT_REPLY), BAUDRATE)
+            wire += EEPROM_S.get(command, 0.0) + (EEPROM_AUTH_S if nonce is not None else 0.0)
             reply = self._wait_reply(seq, command, time.monotonic() + wire + USB_LATENCY_S + self.timeout)
             if reply is None:
                 self.stats["timeouts"] += 1
@@ -183,8 +196,8 @@ class BoardClient:
                     # Another PC session used newer numbers: continue after the board's last one.
                     self.stats["resyncs"] += 1
                     self._sync_seq()
-                    return self.transact(command, payload, _resynced=True)
-                if reason == P.ERR_WRONG_CODE:
+                    return self.transact(command, args, _resynced=True, nonce=nonce)
+                if reason == P.ERR_AUTH:
                     raise WrongCodeError(command, reason, self.url)
                 raise NakError(command, reason, self.url)
             return reply.payload
@@ -208,21 +221,54 @@ class BoardClient:
         except ValueError as exc:
             raise BoardError(f"board on {self.url}: {exc} (firmware too old?)") from None
 
+    def authed(self, command, args=b"", args_for_nonce=None):
+        """One authenticated command: CHALLENGE for the board's nonce, then the command with
+        its MAC (code and key never cross the wire). A board reset in between (its nonce is
+        gone) gets one fresh challenge."""
+        if self.key is None:
+            raise BoardError(f"no pairing key for the board on {self.url}: give --key or set ${KEY_ENV} "
+                             "(32 hex digits, from 'alm-sheet board pair')")
+        if self.code is None:
+            raise BoardError("no activation code given (login first)")
+        for again in (False, True):
+            nonce = self.transact(P.CMD_CHALLENGE)
+            if len(nonce) != 4:
+                raise BoardError(f"board on {self.url}: malformed challenge ({len(nonce)} bytes; firmware too old?)")
+            try:
+                return self.transact(command, args_for_nonce(nonce) if args_for_nonce else args, nonce=nonce)
+            except NakError as exc:
+                if exc.reason != P.ERR_NO_CHALLENGE or again:
+                    raise
+
     def login(self, code):
-        code = _check_code(code)
-        self.transact(P.CMD_LOGIN, bytes([code >> 8, code & 0xFF]))
+        """Check ``code`` (with the pairing key) on the board: an authenticated no-op."""
+        self.code = _check_code(code)
+        self.authed(P.CMD_LOGIN)
 
     def logout(self):
-        self.transact(P.CMD_LOGOUT)
+        """Forget the code (there is no session on the board: every command carries its MAC)."""
+        self.code = None
+
+    def pair(self, code, key):
+        """Pair an unpaired (erased) board: code and key, sent once, in clear, at installation."""
+        code, key = _check_code(code), parse_key(key, "--key")
+        self.transact(P.CMD_PAIR, bytes([code >> 8, code & 0xFF]) + key)
+        self.code, self.key = code, key
 
     def set_code(self, new_code):
+        """Change the activation code; it travels XOR-ed with E_K(nonce | "CODE")."""
         new_code = _check_code(new_code)
-        self.transact(P.CMD_SET_CODE, bytes([new_code >> 8, new_code & 0xFF]))
+        self.authed(P.CMD_SET_CODE, args_for_nonce=lambda nonce: bytes(
+            a ^ b for a, b in zip([new_code >> 8, new_code & 0xFF], P.code_pad(self.key, nonce))))
+        self.code = new_code
 
     def sync_time(self, when=None):
         """Set the board clock to ``when`` (default: now, taken as the frame is built). Returns it."""
         when = when or _dt.datetime.now()
-        self.transact(P.CMD_TIME, bytes([when.hour, when.minute, when.second]))
+        day = (when.date() - P.EPOCH).days
+        if not 0 <= day <= 0xFFFF:
+            raise InputError(f"date {when:%Y-%m-%d} is outside what the board counts (2000..2179)")
+        self.authed(P.CMD_TIME, bytes([day >> 8, day & 0xFF, when.hour, when.minute, when.second]))
         self._board_hour = when.hour
         return when
 
@@ -236,7 +282,7 @@ class BoardClient:
         if board_hour is None:
             board_hour = self.status().hour
         wait = (start_hour - board_hour) % 24
-        self.transact(P.CMD_LOAD, bytes([wait]) + bytes(levels))
+        self.authed(P.CMD_LOAD, bytes([wait]) + bytes(levels))
 
     def read_schedule(self):
         """Return ``(start_hour, levels)`` as stored on the board."""
@@ -249,19 +295,21 @@ class BoardClient:
         level = int(level)
         if not 0 <= level <= P.MAX_LEVEL:
             raise InputError(f"level {level} is outside 0..{P.MAX_LEVEL}", where="--level")
-        self.transact(P.CMD_SET_LEVEL, bytes([level]))
+        if getattr(self, "_board_hour", None) is None:
+            self.sync_time()  # the level is for "this hour": the board must know the date
+        self.authed(P.CMD_SET_LEVEL, bytes([level]))
 
     def set_mode(self, mode):
         value = {"default": P.MODE_DEFAULT, "optimized": P.MODE_OPTIMIZED}.get(mode)
         if value is None:
             raise InputError(f"unknown mode {mode!r}; use 'default' or 'optimized'", where="mode")
-        self.transact(P.CMD_SET_MODE, bytes([value]))
+        self.authed(P.CMD_SET_MODE, bytes([value]))
 
     def set_link_timeout(self, minutes):
         minutes = int(minutes)
         if not 1 <= minutes <= 255:
             raise InputError(f"link timeout {minutes} min is outside 1..255", where="--timeout-min")
-        self.transact(P.CMD_SET_TIMEOUT, bytes([minutes]))
+        self.authed(P.CMD_SET_TIMEOUT, bytes([minutes]))
 
     def push_schedule(self, levels, start_hour=None, code=1234, now=None, activate=True, attempts=3,
                       planned_at=None):
@@ -273,8 +321,8 @@ class BoardClient:
         so reading a workbook first does not leave the board behind). ``planned_at`` is
         when the plan's window was chosen (default: the sync time): should the hour turn
         in between, the hours already past are dropped instead of waiting a day.
-        A whole attempt is repeated when the board stops answering or forgets the
-        login (it was reset); a wrong code or a refused value is not retried.
+        A whole attempt is repeated when the board stops answering or was reset
+        mid-push; a wrong code or a refused value is not retried.
         """
         levels = check_levels(levels)
         last = None
@@ -307,7 +355,7 @@ class BoardClient:
             except NoReplyError as exc:
                 last = exc
             except NakError as exc:
-                if exc.reason != P.ERR_NOT_LOGGED_IN:
+                if exc.reason != P.ERR_NO_CHALLENGE:
                     raise
                 last = exc
             except VerifyError as exc:
@@ -326,6 +374,19 @@ def check_levels(levels):
         if not 0 <= v <= P.MAX_LEVEL:
             raise InputError(f"level {v} at hour {i} is outside 0..{P.MAX_LEVEL}")
     return levels
+
+
+def parse_key(text, where="--key"):
+    """The 128-bit pairing key from 32 hex digits (or 16 bytes)."""
+    if isinstance(text, (bytes, bytearray)) and len(text) == P.KEY_LEN:
+        return bytes(text)
+    try:
+        key = bytes.fromhex(str(text).strip())
+    except ValueError:
+        key = b""
+    if len(key) != P.KEY_LEN:
+        raise InputError("the pairing key must be 32 hex digits (128 bits)", where=where)
+    return key
 
 
 def _check_hour(hour):

@@ -47,10 +47,12 @@ def host_binary(build=True) -> Path:
     return exe
 
 
-def board_args(code=None, speed=None, eeprom=None):
+def board_args(code=None, speed=None, eeprom=None, key=None):
     args = [str(host_binary())]
     if code is not None:
         args += ["--code", str(int(code))]
+    if key is not None:
+        args += ["--key", key.hex() if isinstance(key, (bytes, bytearray)) else str(key)]
     if speed is not None:
         args += ["--speed", repr(float(speed))]
     if eeprom is not None:
@@ -66,8 +68,9 @@ class VirtualBoard:
             vb.lines  # state lines printed so far
     """
 
-    def __init__(self, code=None, speed=None, eeprom=None):
-        self.args = board_args(code, speed, eeprom)
+    def __init__(self, code=None, speed=None, eeprom=None, key=None):
+        """``code`` (+ ``key``, default $ALM_SHEET_BOARD_KEY) pairs the board as a programmer would."""
+        self.args = board_args(code, speed, eeprom, key)
         self.proc = None
         self.port = None
         self.lines = []
@@ -139,9 +142,9 @@ class VirtualBoard:
         self.stop()
 
 
-def run_foreground(code=None, speed=None, eeprom=None) -> int:
+def run_foreground(code=None, speed=None, eeprom=None, key=None) -> int:
     """``alm-sheet board-sim``: run the virtual board, its output on our stdout, until Ctrl-C."""
-    args = board_args(code, speed, eeprom)
+    args = board_args(code, speed, eeprom, key)
     sys.stdout.flush()
     proc = subprocess.Popen(args)
     # Stopping us must stop the board too, or an orphan keeps the pty alive.

@@ -1,4 +1,4 @@
-"""Board sub-commands: push, board status|mode|set-code|set-level, ports, board-sim."""
+"""Board sub-commands: push, board status|mode|set-code|set-level|pair, ports, board-sim."""
 
 import datetime as dt
 import math
@@ -38,7 +38,7 @@ def _client(args):
     from ..board.client import BoardClient
 
     check_link_options(args.timeout, args.retries)
-    return BoardClient(args.port, timeout=args.timeout, retries=args.retries)
+    return BoardClient(args.port, timeout=args.timeout, retries=args.retries, key=getattr(args, "key", None))
 
 
 def check_link_options(timeout, retries):
@@ -217,9 +217,7 @@ def cmd_set_code(args):
     with _client(args) as board:
         board.login(old)
         board.set_code(new)
-        board.logout()
         board.login(new)  # proves the new code is stored before we report success
-        board.logout()
     emit([f"activation code of the board on {args.port} changed"])
     return 0
 
@@ -238,6 +236,28 @@ def cmd_set_level(args):
     return 0
 
 
+def cmd_pair(args):
+    """Pair an erased board: the activation code and a 128-bit key, once, at installation."""
+    import secrets
+
+    from ..board.client import parse_key
+
+    code = _code(args.new_code, "NEW_CODE")
+    key = parse_key(args.key, "--key") if args.key else secrets.token_bytes(16)
+    with _client(args) as board:
+        board.pair(code, key)
+        board.login(code)  # the board now answers to this code and key
+    emit([f"board on {args.port} paired; keep this key and give it as --key or ${_key_env()}:",
+          key.hex()])
+    return 0
+
+
+def _key_env():
+    from ..board.client import KEY_ENV
+
+    return KEY_ENV
+
+
 def cmd_ports(args):
     from serial.tools import list_ports
 
@@ -252,7 +272,7 @@ def cmd_ports(args):
 def cmd_board_sim(args):
     from ..board.sim import run_foreground
 
-    return run_foreground(code=args.code, speed=args.speed, eeprom=args.eeprom)
+    return run_foreground(code=args.code, speed=args.speed, eeprom=args.eeprom, key=args.key)
 
 
 def _link_options(p, login=True):
@@ -261,6 +281,7 @@ def _link_options(p, login=True):
     p.add_argument("--retries", type=int, default=4, help="resends of an unanswered frame (default 4)")
     if login:
         p.add_argument("--code", help=f"activation code (default ${DEFAULT_CODE_ENV} or {FACTORY_CODE})")
+        p.add_argument("--key", help="pairing key, 32 hex digits (default $ALM_SHEET_BOARD_KEY)")
 
 
 def register(subparsers):
@@ -296,6 +317,11 @@ def register(subparsers):
     q.add_argument("level", type=int, metavar="LEVEL")
     _link_options(q)
     q.set_defaults(func=cmd_set_level)
+    q = sub.add_parser("pair", help="pair an erased board: set its activation code and pairing key (once)")
+    q.add_argument("new_code", metavar="NEW_CODE")
+    _link_options(q, login=False)
+    q.add_argument("--key", help="pairing key, 32 hex digits (default: a new random key, printed)")
+    q.set_defaults(func=cmd_pair)
 
     p = subparsers.add_parser("ports", help="list serial ports")
     p.set_defaults(func=cmd_ports)
@@ -304,4 +330,5 @@ def register(subparsers):
     p.add_argument("--code", type=int, help="activation code to program into its EEPROM")
     p.add_argument("--speed", type=float, help="clock speed-up, e.g. 3600 = one board hour per second")
     p.add_argument("--eeprom", help="file that keeps the EEPROM between runs")
+    p.add_argument("--key", help="pairing key to program with --code, 32 hex digits (default $ALM_SHEET_BOARD_KEY)")
     p.set_defaults(func=cmd_board_sim)

@@ -295,6 +295,11 @@ static void sched_save(uint32_t start, uint8_t count, uint8_t set_at)
 }
 
 #ifndef __SDCC
+uint8_t board_eeprom_paired(void)
+{
+    return ee_newest(EE_PAIR_A, EE_PAIR_B, EE_PAIR_DATA) != 0xFFu;
+}
+
 void board_program_pairing(uint16_t new_code, const uint8_t *new_key)
 {
     uint8_t i;
@@ -472,7 +477,7 @@ void board_status(void)
     board_st[ST_HOUR] = clock_h;
     board_st[ST_MINUTE] = clock_m;
     board_st[ST_SECOND] = clock_s;
-    board_st[ST_INDEX] = (clock_set && p > 0) ? (uint8_t)p : 0u;
+    board_st[ST_INDEX] = (clock_set && sched_count && p > 0) ? (uint8_t)p : 0u;
     board_st[ST_HOURS_LEFT] = hours_left();
     board_st[ST_LEVEL] = scheduled_level();
     board_st[ST_OUTPUT] = board_output_level();

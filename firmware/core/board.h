@@ -116,6 +116,7 @@ void board_link_error(uint8_t err);    /* HAL-detected error (ERR_OVERRUN, ERR_F
 void board_watchdog_reset(void);       /* after board_init: the reset was the watchdog's */
 /* Like a PIC programmer writing the EEPROM: pairing record (code + key) into slot A. */
 void board_program_pairing(uint16_t code, const uint8_t *key);
+uint8_t board_eeprom_paired(void);     /* host only: the EEPROM holds a valid pairing record */
 void board_status(void);               /* fill board_st[] as in the STATUS reply */
 extern uint8_t board_st[STATUS_LEN];
 uint8_t board_output_level(void);

@@ -208,6 +208,18 @@ int main(int argc, char **argv)
                         eeprom_path, (unsigned)sizeof eeprom);
                 return 2;
             }
+            if (code < 0 && !board_eeprom_paired()) {
+                size_t k;
+                int erased = 1;
+                for (k = 0; k < 0x30; k++)
+                    erased &= eeprom[k] == 0xFF;
+                if (!erased) {
+                    fprintf(stderr, "alm-sheet: error: board-sim: %s has no valid pairing record "
+                                    "(not an EEPROM image of this board); give --code N --key K to program one\n",
+                            eeprom_path);
+                    return 2;
+                }
+            }
         } else if (errno != ENOENT) {
             fprintf(stderr, "alm-sheet: error: board-sim: cannot read %s: %s\n", eeprom_path, strerror(errno));
             return 2;
@@ -270,9 +282,9 @@ int main(int argc, char **argv)
     sigaction(SIGTERM, &sa, NULL);
     signal(SIGPIPE, SIG_IGN);
 
+    board_init(); /* before the device is announced: its EEPROM writes are done when a client connects */
     printf("%s\n", slave);
     fflush(stdout);
-    board_init();
     print_state(1);
 
     t0 = now_s();
