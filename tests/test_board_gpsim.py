@@ -12,7 +12,10 @@ from alm_sheet.board import protocol as P
 
 FIRMWARE = Path(__file__).resolve().parents[1] / "firmware"
 CYCLES_PER_S = 5_000_000  # 20 MHz crystal / 4
-FACTORY_CODE = 1234
+CODE = 4321
+KEY = bytes.fromhex("00112233445566778899aabbccddeeff")
+AUTH_CYCLES = 1_500_000  # 0.3 s: challenge, MAC (XTEA on the PIC), EEPROM writes, reply
+DAY = 9000  # TIME's day number (2024-08-22)
 
 pytestmark = pytest.mark.firmware
 
@@ -47,7 +50,28 @@ def uart_edges(start_cycle, data, stop_bit=1):
     return edges
 
 
-def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=()):
+class Pc:
+    """Builds the frames a PC would send to a board paired with CODE/KEY, predicting the
+    board's nonces (boot counter ``boot``, then 1, 2, ... per challenge) since a gpsim run
+    is scripted ahead of time. ``auth`` gives two steps: CHALLENGE, then the command + MAC."""
+
+    def __init__(self, boot=1):
+        self.boot, self.count, self.seq = boot, 0, 0
+
+    def nonce(self):
+        return bytes([self.boot >> 8, self.boot & 0xFF, self.count >> 8, self.count & 0xFF])
+
+    def plain(self, kind, payload=b"", cycles=200_000):
+        return (P.encode_frame(self.seq, kind, payload), cycles)
+
+    def auth(self, kind, args=b"", code=CODE, key=KEY, cycles=AUTH_CYCLES):
+        self.count += 1
+        self.seq += 1
+        tag = P.mac(key, self.nonce(), code, kind, self.seq, bytes(args))
+        return [self.plain(P.CMD_CHALLENGE), (P.encode_frame(self.seq, kind, bytes(args) + tag), cycles)]
+
+
+def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None):
     """steps: list of (frame bytes or None, cycles to run after it). Returns
     (port snapshots after each step, bytes the firmware wrote to TXREG).
     ``rx_edges`` [(cycle, level)]: drive RC7 from this bit-banged waveform instead of
@@ -72,6 +96,8 @@ def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=()):
         lines += ["stimulus asynchronous_stimulus", "initial_state 1", "start_cycle 0", "{"]
         lines.append(",\n".join(f"{c}, {v}" for c, v in rx_edges))
         lines += ["}", "name rxwave", "end", "attach pic_rx portc7 rxwave"]
+    image = P.eeprom_image(CODE, KEY) if eeprom is None else eeprom
+    lines += [f"p16f877a.eeData[{i}] = {b}" for i, b in enumerate(image)]
     lines += [f"log on {log.resolve()}", "log w _TXREG"]
     lines += [f"log w {name}" for name in watch]
     cycle = START_CYCLE
@@ -89,6 +115,7 @@ def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=()):
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out[-2000:]
     assert "***ERROR" not in out, out[out.index("***ERROR") - 500:][:1500]
+    assert "overflow" not in out.lower(), out[-1500:]  # the 8-level call stack
     values = re.findall(r"_PORT([ABDE]) = 0x([0-9a-fA-F]+)", out)
     snaps = []
     for i in range(0, len(values), 4):
@@ -112,50 +139,57 @@ def replies(tx):
 
 
 def test_pushed_schedule_lights_leds_bad_crc_ignored_and_hour_steps(tmp_path, cod):
-    fr = P.encode_frame
-    code = bytes([FACTORY_CODE >> 8, FACTORY_CODE & 0xFF])
-    bad = bytearray(fr(5, P.CMD_LOAD, bytes([10, 15, 15, 15])))
-    bad[-1] ^= 0x01
-    exchange = 200_000  # 40 ms: a frame and its reply at 9600 baud
-    steps = [
-        (fr(1, P.CMD_LOAD, bytes([10, 1])), exchange),   # 0: refused, not logged in
-        (fr(2, P.CMD_LOGIN, code), exchange),            # 1
-        (fr(3, P.CMD_TIME, bytes([10, 59, 58])), exchange),
-        (fr(4, P.CMD_LOAD, bytes([0, 3, 12, 20])), exchange),  # from this hour
-        (fr(6, P.CMD_SET_MODE, bytes([1])), exchange),   # 4: optimized -> 3 LEDs, relay on
-        (bytes(bad), exchange),                          # 5: bad CRC: nothing changes
-        (fr(7, P.CMD_READ), exchange),                   # 6
-        (None, int(2.1 * CYCLES_PER_S)),                 # 7: 11:00 -> level 12
-    ]
+    pc = Pc()
+    steps = [pc.plain(P.CMD_LOAD, bytes([0, 1]) + bytes(4))]           # 0: refused, no challenge
+    steps += pc.auth(P.CMD_LOGIN)                                        # 1, 2
+    steps += pc.auth(P.CMD_TIME, bytes([DAY >> 8, DAY & 0xFF, 10, 59, 56]))  # 3, 4
+    steps += pc.auth(P.CMD_LOAD, bytes([0, 3, 12, 20]))                  # 5, 6: from this hour
+    steps += pc.auth(P.CMD_SET_MODE, bytes([1]))                         # 7, 8: 3 LEDs, relay on
+    bad = pc.auth(P.CMD_LOAD, bytes([0, 15, 15, 15]))
+    frame = bytearray(bad[1][0])
+    frame[-1] ^= 0x01
+    steps += [bad[0], (bytes(frame), 200_000)]                           # 9, 10: bad CRC: nothing
+    steps += [pc.plain(P.CMD_READ)]                                      # 11
+    steps += [(None, int(3.2 * CYCLES_PER_S))]                           # 12: 11:00 -> level 12
     snaps, tx = run_gpsim(tmp_path, cod, steps)
     assert snaps[0] == {"A": 0, "B": 0, "D": 0, "E": 0}
-    assert snaps[4] == {"A": 0, "B": 0x07, "D": 0, "E": 1}
-    assert snaps[5] == snaps[4]
-    assert snaps[7] == {"A": 0, "B": 0xFF, "D": 0x0F, "E": 1}
+    assert snaps[8] == {"A": 0, "B": 0x07, "D": 0, "E": 1}
+    assert snaps[10] == snaps[8]
+    assert snaps[12] == {"A": 0, "B": 0xFF, "D": 0x0F, "E": 1}
     got = replies(tx)
-    assert got[0] == (1, P.CMD_LOAD | P.REPLY_NAK, bytes([P.ERR_NOT_LOGGED_IN]))
-    assert [(s, k) for s, k, _ in got[1:5]] == [
-        (2, P.CMD_LOGIN | P.REPLY_ACK), (3, P.CMD_TIME | P.REPLY_ACK),
-        (4, P.CMD_LOAD | P.REPLY_ACK), (6, P.CMD_SET_MODE | P.REPLY_ACK)]
+    assert got[0] == (0, P.CMD_LOAD | P.REPLY_NAK, bytes([P.ERR_NO_CHALLENGE]))
+    assert got[1][1:] == (P.CMD_CHALLENGE | P.REPLY_ACK, bytes([0, 1, 0, 1]))  # the predicted nonce
+    assert [k for _, k, _ in got[2:9:2]] == [
+        P.CMD_LOGIN | P.REPLY_ACK, P.CMD_TIME | P.REPLY_ACK, P.CMD_LOAD | P.REPLY_ACK, P.CMD_SET_MODE | P.REPLY_ACK]
     # no reply to the corrupt frame; the read-back still has the last good schedule
-    assert got[5] == (7, P.CMD_READ | P.REPLY_ACK, bytes([10, 3, 3, 12, 20]))
-    assert len(got) == 6
+    assert got[-1][1:] == (P.CMD_READ | P.REPLY_ACK, bytes([10, 3, 3, 12, 20]))
+    assert len(got) == 11
 
 
 def test_wrong_code_refused_on_the_chip(tmp_path, cod):
-    fr = P.encode_frame
-    steps = [
-        (fr(1, P.CMD_LOGIN, bytes([0, 1])), 200_000),
-        (fr(2, P.CMD_SET_LEVEL, bytes([9])), 200_000),
-        (fr(3, P.CMD_STATUS), 250_000),
-    ]
+    pc = Pc()
+    steps = pc.auth(P.CMD_LOGIN, code=1234)
+    steps += pc.auth(P.CMD_SET_LEVEL, bytes([9]), key=bytes(16))
+    steps += [pc.plain(P.CMD_STATUS, cycles=250_000)]
     snaps, tx = run_gpsim(tmp_path, cod, steps)
     got = replies(tx)
-    assert got[0] == (1, P.CMD_LOGIN | P.REPLY_NAK, bytes([P.ERR_WRONG_CODE]))
-    assert got[1] == (2, P.CMD_SET_LEVEL | P.REPLY_NAK, bytes([P.ERR_NOT_LOGGED_IN]))
-    st = P.Status.from_payload(got[2][2])
-    assert st.mode == "default" and st.default_reason == "power-on" and st.firmware == "1.0"
-    assert snaps[1] == {"A": 0, "B": 0, "D": 0, "E": 0}
+    assert got[1][1:] == (P.CMD_LOGIN | P.REPLY_NAK, bytes([P.ERR_AUTH]))
+    assert got[3][1:] == (P.CMD_SET_LEVEL | P.REPLY_NAK, bytes([P.ERR_AUTH]))
+    st = P.Status.from_payload(got[4][2])
+    assert st.mode == "default" and st.default_reason == "power-on" and st.firmware == "2.0"
+    assert st.auth_fails == 2 and st.paired
+    assert snaps[3] == {"A": 0, "B": 0, "D": 0, "E": 0}
+
+
+def test_erased_eeprom_is_unpaired_not_factory_code(tmp_path, cod):
+    """No factory code: an erased board answers STATUS and takes PAIR, nothing else."""
+    pc = Pc()
+    steps = pc.auth(P.CMD_SET_LEVEL, bytes([9]), code=1234, key=bytes(16))
+    steps += [pc.plain(P.CMD_STATUS, cycles=250_000)]
+    _, tx = run_gpsim(tmp_path, cod, steps, eeprom=b"\xff" * 256)
+    got = replies(tx)
+    assert got[1][1:] == (P.CMD_SET_LEVEL | P.REPLY_NAK, bytes([P.ERR_NOT_PAIRED]))
+    assert not P.Status.from_payload(got[2][2]).paired
 
 
 def test_bitbanged_frame_is_answered(tmp_path, cod):
@@ -253,19 +287,16 @@ def test_watchdog_resets_a_hung_loop_into_the_fail_safe(tmp_path, hang_cod):
     """Test build: its loop hangs for good once level 20 is output. The watchdog
     (config word WDTE = 1, 1:128 prescaler, ~2.3 s) resets the part: relay released,
     LEDs dark, and STATUS says why."""
-    fr = P.encode_frame
-    code = bytes([FACTORY_CODE >> 8, FACTORY_CODE & 0xFF])
-    steps = [
-        (fr(1, P.CMD_LOGIN, code), 200_000),
-        (fr(2, P.CMD_SET_LEVEL, bytes([20])), 200_000),  # relay on, 20 LEDs, then hung
-        (None, int(0.5 * CYCLES_PER_S)),                # still hung, still driving the AC
-        (None, int(3.5 * CYCLES_PER_S)),
-        (fr(3, P.CMD_STATUS), 250_000),
-    ]
+    pc = Pc()
+    steps = pc.auth(P.CMD_TIME, bytes([DAY >> 8, DAY & 0xFF, 12, 0, 0]))
+    steps += pc.auth(P.CMD_SET_LEVEL, bytes([20]))  # 2, 3: relay on, 20 LEDs, then hung
+    steps += [(None, int(0.5 * CYCLES_PER_S)),      # 4: still hung, still driving the AC
+              (None, int(3.5 * CYCLES_PER_S)),      # 5
+              pc.plain(P.CMD_STATUS, cycles=250_000)]
     snaps, tx = run_gpsim(tmp_path, hang_cod, steps)
-    assert snaps[1]["E"] == 1 and snaps[2] == {"A": 0x0F, "B": 0xFF, "D": 0xFF, "E": 1}
-    assert snaps[3] == {"A": 0, "B": 0, "D": 0, "E": 0}
+    assert snaps[3]["E"] == 1 and snaps[4] == {"A": 0x0F, "B": 0xFF, "D": 0xFF, "E": 1}
+    assert snaps[5] == {"A": 0, "B": 0, "D": 0, "E": 0}
     got = replies(tx)
-    assert got[-1][:2] == (3, P.CMD_STATUS | P.REPLY_ACK)
+    assert got[-1][1] == P.CMD_STATUS | P.REPLY_ACK
     st = P.Status.from_payload(got[-1][2])
-    assert st.mode == "default" and st.default_reason == "watchdog" and not st.logged_in
+    assert st.mode == "default" and st.default_reason == "watchdog" and st.count == 1  # plan kept

@@ -26,6 +26,7 @@ static uint8_t rx_idle;
 static uint8_t rx_crc_hi;
 static uint16_t rx_crc;
 static uint8_t rx_buf[BOARD_MAX_PAYLOAD];
+static uint8_t rx_ready; /* a CRC-valid frame waits for board_poll() */
 
 /* transmitter */
 static uint16_t tx_crc;
@@ -88,16 +89,14 @@ void board_link_error(uint8_t err)
     rx_state = RX_HUNT;
 }
 
-/* ---- EEPROM records ---- */
+/* ---- EEPROM records ----
+ * The PIC16 has an 8-level hardware call stack (one level is the tick interrupt's):
+ * command -> save -> ee_data -> HAL is as deep as a command may go, hence the
+ * macros and the cached slot addresses instead of helper calls. */
 
-static void ee_put(uint8_t addr, uint8_t value)
-{
-    /* Only changed bytes: each write costs ~4 ms and wears the cell. */
-    if (hal_eeprom_read(addr) != value)
-        hal_eeprom_write(addr, value);
-}
+#define EE_COMMIT 0xA5u
 
-static uint16_t ee_crc(uint8_t addr, uint8_t n)
+static uint16_t ee_crc_of(uint8_t addr, uint8_t n)
 {
     uint16_t crc = CRC16_INIT;
     while (n--)
@@ -105,14 +104,12 @@ static uint16_t ee_crc(uint8_t addr, uint8_t n)
     return crc;
 }
 
-#define EE_COMMIT 0xA5u
-
 static uint8_t ee_valid(uint8_t base, uint8_t data_len)
 {
     uint16_t crc;
     if (hal_eeprom_read((uint8_t)(base + data_len + 3u)) != EE_COMMIT)
         return 0;
-    crc = ee_crc(base, (uint8_t)(data_len + 1u));
+    crc = ee_crc_of(base, (uint8_t)(data_len + 1u));
     return hal_eeprom_read((uint8_t)(base + data_len + 1u)) == (uint8_t)(crc >> 8) &&
            hal_eeprom_read((uint8_t)(base + data_len + 2u)) == (uint8_t)(crc & 0xFFu);
 }
@@ -121,9 +118,9 @@ static uint8_t ee_valid(uint8_t base, uint8_t data_len)
 static uint8_t ee_newest(uint8_t a, uint8_t b, uint8_t data_len)
 {
     uint8_t va = ee_valid(a, data_len), vb = ee_valid(b, data_len);
+    uint8_t sa = hal_eeprom_read(a), sb = hal_eeprom_read(b);
     if (va && vb)
-        return (uint8_t)(hal_eeprom_read(b) - hal_eeprom_read(a)) < 128u &&
-                       hal_eeprom_read(b) != hal_eeprom_read(a) ? b : a;
+        return (sb != sa && (uint8_t)(sb - sa) < 128u) ? b : a;
     if (va)
         return a;
     if (vb)
@@ -133,36 +130,41 @@ static uint8_t ee_newest(uint8_t a, uint8_t b, uint8_t data_len)
 
 static uint8_t ee_slot;   /* slot being written */
 static uint8_t ee_pos;
+static uint16_t ee_acc;   /* running CRC of the slot being written */
+static uint8_t ee_base;   /* scratch */
 
-/* Start writing a record: into the slot that does not hold the newest copy, with
- * the next sequence number. Data bytes follow with ee_data(), then ee_finish().
- * Slot = [seq][data][CRC hi][CRC lo][commit]: the commit byte is cleared first and
- * set last, so a power cut at any write leaves this slot invalid or complete, and
- * the other slot (the newest before) untouched: the old record or the new, never a mix. */
-static void ee_begin(uint8_t a, uint8_t b, uint8_t data_len)
-{
-    uint8_t cur = ee_newest(a, b, data_len), seq = 0;
-    if (cur != 0xFFu)
-        seq = (uint8_t)(hal_eeprom_read(cur) + 1u);
-    ee_slot = cur == a ? b : a;
-    ee_put((uint8_t)(ee_slot + data_len + 3u), 0x00u);
-    ee_put(ee_slot, seq);
-    ee_pos = 1;
-}
-
+/* One byte of the record being written (only if it changed: ~4 ms and wear per write). */
 static void ee_data(uint8_t value)
 {
-    ee_put((uint8_t)(ee_slot + ee_pos), value);
+    uint8_t addr = (uint8_t)(ee_slot + ee_pos);
+    if (hal_eeprom_read(addr) != value)
+        hal_eeprom_write(addr, value);
+    ee_acc = crc16_update(ee_acc, value);
     ee_pos++;
 }
 
-static void ee_finish(void)
-{
-    uint16_t crc = ee_crc(ee_slot, ee_pos);
-    ee_data((uint8_t)(crc >> 8));
-    ee_data((uint8_t)(crc & 0xFFu));
-    ee_data(EE_COMMIT);
-}
+/* Start writing a record into the slot that does not hold the newest copy ``cur``,
+ * with the next sequence number. Slot = [seq][data][CRC hi][CRC lo][commit]: the commit
+ * byte is cleared first and set last, so a power cut at any write leaves this slot
+ * invalid or complete and the other slot untouched: the old record or the new, never a mix. */
+#define EE_BEGIN(a, b, cur, data_len)                                                       \
+    do {                                                                                    \
+        ee_slot = (cur) == (a) ? (b) : (a);                                                 \
+        ee_base = (uint8_t)(ee_slot + (data_len) + 3u);                                     \
+        if (hal_eeprom_read(ee_base) != 0u)                                                 \
+            hal_eeprom_write(ee_base, 0u);                                                  \
+        ee_pos = 0;                                                                         \
+        ee_acc = CRC16_INIT;                                                                \
+        ee_data((cur) == 0xFFu ? 0u : (uint8_t)(hal_eeprom_read(cur) + 1u));                \
+    } while (0)
+
+#define EE_FINISH()                                                                         \
+    do {                                                                                    \
+        uint16_t crc_ = ee_acc;                                                             \
+        ee_data((uint8_t)(crc_ >> 8));                                                      \
+        ee_data((uint8_t)(crc_ & 0xFFu));                                                   \
+        ee_data(EE_COMMIT);                                                                 \
+    } while (0)
 
 static void pairing_load(void)
 {
@@ -179,36 +181,37 @@ static void pairing_load(void)
 static void pairing_save(uint8_t from_rx)
 {
     uint8_t i, old = pair_base;
-    ee_begin(EE_PAIR_A, EE_PAIR_B, EE_PAIR_DATA);
+    EE_BEGIN(EE_PAIR_A, EE_PAIR_B, old, EE_PAIR_DATA);
     ee_data((uint8_t)(code >> 8));
     ee_data((uint8_t)(code & 0xFFu));
     for (i = 0; i < BOARD_KEY_LEN; i++)
         ee_data(from_rx ? rx_buf[2u + i] : hal_eeprom_read((uint8_t)(old + 3u + i)));
-    ee_finish();
-    pairing_load();
+    EE_FINISH();
+    pair_base = ee_slot;
+    paired = 1;
 }
 
 static void fails_save(void)
 {
-    ee_put(EE_FAIL_A, auth_fails);
-    ee_put((uint8_t)(EE_FAIL_A + 1u), (uint8_t)~auth_fails);
-    ee_put(EE_FAIL_B, auth_fails);
-    ee_put((uint8_t)(EE_FAIL_B + 1u), (uint8_t)~auth_fails);
+    hal_eeprom_write(EE_FAIL_A, auth_fails);
+    hal_eeprom_write((uint8_t)(EE_FAIL_A + 1u), (uint8_t)~auth_fails);
+    hal_eeprom_write(EE_FAIL_B, auth_fails);
+    hal_eeprom_write((uint8_t)(EE_FAIL_B + 1u), (uint8_t)~auth_fails);
 }
 
 static void fails_load(void)
 {
     /* The larger valid copy: a torn write never forgives a failure. */
     uint8_t a = hal_eeprom_read(EE_FAIL_A), b = hal_eeprom_read(EE_FAIL_B);
-    uint8_t va = (uint8_t)(a ^ hal_eeprom_read((uint8_t)(EE_FAIL_A + 1u))) == 0xFFu;
-    uint8_t vb = (uint8_t)(b ^ hal_eeprom_read((uint8_t)(EE_FAIL_B + 1u))) == 0xFFu;
+    uint8_t na = hal_eeprom_read((uint8_t)(EE_FAIL_A + 1u)), nb = hal_eeprom_read((uint8_t)(EE_FAIL_B + 1u));
+    uint8_t va = (uint8_t)(a ^ na) == 0xFFu;
+    uint8_t vb = (uint8_t)(b ^ nb) == 0xFFu;
     auth_fails = 0;
     if (va)
         auth_fails = a;
     if (vb && b > auth_fails)
         auth_fails = b;
-    if (!va && !vb && paired && (a & b & hal_eeprom_read((uint8_t)(EE_FAIL_A + 1u)) &
-                                 hal_eeprom_read((uint8_t)(EE_FAIL_B + 1u))) != 0xFFu)
+    if (!va && !vb && paired && (a & b & na & nb) != 0xFFu)
         auth_fails = BOARD_FREE_FAILS; /* both copies broken (not erased): start locked */
 }
 
@@ -225,18 +228,22 @@ static void start_lockout(void)
     lockout_s = (uint16_t)(BOARD_LOCKOUT_S << shift);
 }
 
+static uint8_t boot_base;
+
 static void boot_save(void)
 {
-    ee_begin(EE_BOOT_A, EE_BOOT_B, EE_BOOT_DATA);
+    EE_BEGIN(EE_BOOT_A, EE_BOOT_B, boot_base, EE_BOOT_DATA);
     ee_data((uint8_t)(boot_count >> 8));
     ee_data((uint8_t)(boot_count & 0xFFu));
-    ee_finish();
+    EE_FINISH();
+    boot_base = ee_slot;
 }
 
 static void boot_next(void)
 {
     /* A new boot counter before any nonce of this boot is given out: nonces never repeat. */
     uint8_t base = ee_newest(EE_BOOT_A, EE_BOOT_B, EE_BOOT_DATA);
+    boot_base = base;
     boot_count = 0;
     if (base != 0xFFu)
         boot_count = (uint16_t)(((uint16_t)hal_eeprom_read((uint8_t)(base + 1u)) << 8) |
@@ -272,7 +279,7 @@ static void sched_load(void)
 static void sched_save(uint32_t start, uint8_t count, uint8_t set_at)
 {
     uint8_t i, v, old = sched_base, old_count = sched_count;
-    ee_begin(EE_SCHED_A, EE_SCHED_B, EE_SCHED_DATA);
+    EE_BEGIN(EE_SCHED_A, EE_SCHED_B, old, EE_SCHED_DATA);
     ee_data((uint8_t)(start >> 24));
     ee_data((uint8_t)(start >> 16));
     ee_data((uint8_t)(start >> 8));
@@ -290,8 +297,10 @@ static void sched_save(uint32_t start, uint8_t count, uint8_t set_at)
         }
         ee_data(v);
     }
-    ee_finish();
-    sched_load();
+    EE_FINISH();
+    sched_base = ee_slot;
+    sched_start = start;
+    sched_count = count;
 }
 
 #ifndef __SDCC
@@ -497,6 +506,7 @@ void board_init(void)
 {
     rx_state = RX_HUNT;
     rx_idle = 0;
+    rx_ready = 0;
     seq_valid = 0;
     last_seq = 0;
     nonce_live = 0;
@@ -655,56 +665,6 @@ static uint8_t arg_len(uint8_t type)
     }
 }
 
-static uint8_t run_authenticated(void)
-{
-    uint8_t want = arg_len(rx_type), args;
-    if (want == 0xFEu)
-        return ERR_UNKNOWN_COMMAND;
-    if (rx_len < BOARD_MAC_LEN)
-        return ERR_BAD_LENGTH;
-    args = (uint8_t)(rx_len - BOARD_MAC_LEN);
-    if (want != VARIABLE_LEN && args != want)
-        return ERR_BAD_LENGTH;
-    if (!paired)
-        return ERR_NOT_PAIRED;
-    if (lockout_s)
-        return ERR_LOCKED_OUT;
-    if (!nonce_live)
-        return ERR_NO_CHALLENGE;
-    nonce_live = 0; /* one command per challenge, right or wrong */
-    /* Count the attempt as failed *before* checking it: cutting the power once the
-     * answer is known cannot erase a failure. A good MAC clears the count again. */
-    if (auth_fails != 0xFFu)
-        auth_fails++;
-    fails_save();
-    if (!mac_ok(args)) {
-        start_lockout();
-        return ERR_AUTH;
-    }
-    auth_fails = 0;
-    fails_save();
-    rx_len = args;
-    switch (rx_type) {
-    case CMD_SET_CODE:
-        return cmd_set_code();
-    case CMD_LOAD:
-        return cmd_load();
-    case CMD_SET_LEVEL:
-        return cmd_set_level();
-    case CMD_SET_MODE:
-        return cmd_set_mode();
-    case CMD_TIME:
-        return cmd_time();
-    case CMD_SET_TIMEOUT:
-        if (rx_buf[0] == 0u)
-            return ERR_BAD_VALUE;
-        timeout_min = rx_buf[0];
-        return ERR_NONE;
-    default: /* CMD_LOGIN: the MAC was the point */
-        return ERR_NONE;
-    }
-}
-
 static uint8_t cmd_pair(void)
 {
     if (rx_len != 2u + BOARD_KEY_LEN)
@@ -718,9 +678,15 @@ static uint8_t cmd_pair(void)
     return ERR_NONE;
 }
 
-static void handle_frame(void)
+/* Called by the HAL main loop after each received byte (one call level less than
+ * handling the frame inside board_rx_byte: the PIC16 stack has 8). */
+void board_poll(void)
 {
-    uint8_t i, reason, ahead;
+    uint8_t i, reason, ahead, want, args;
+
+    if (!rx_ready)
+        return;
+    rx_ready = 0;
 
     if (rx_type == CMD_STATUS || rx_type == CMD_READ || rx_type == CMD_CHALLENGE) {
         /* Read-only: answered every time, no sequence check, no effect on the link timeout. */
@@ -776,7 +742,64 @@ static void handle_frame(void)
         return;
     }
 
-    reason = rx_type == CMD_PAIR ? cmd_pair() : run_authenticated();
+    /* Authenticated commands: [args][MAC 4]. Fixed argument length per command. */
+    want = arg_len(rx_type);
+    args = (uint8_t)(rx_len - BOARD_MAC_LEN);
+    if (rx_type == CMD_PAIR)
+        reason = cmd_pair();
+    else if (want == 0xFEu)
+        reason = ERR_UNKNOWN_COMMAND;
+    else if (rx_len < BOARD_MAC_LEN || (want != VARIABLE_LEN && args != want))
+        reason = ERR_BAD_LENGTH;
+    else if (!paired)
+        reason = ERR_NOT_PAIRED;
+    else if (lockout_s)
+        reason = ERR_LOCKED_OUT;
+    else if (!nonce_live)
+        reason = ERR_NO_CHALLENGE;
+    else {
+        nonce_live = 0; /* one command per challenge, right or wrong */
+        /* Count the attempt as failed *before* checking it: cutting the power once the
+         * answer is known cannot erase a failure. A good MAC clears the count again. */
+        if (auth_fails != 0xFFu)
+            auth_fails++;
+        fails_save();
+        if (!mac_ok(args)) {
+            start_lockout();
+            reason = ERR_AUTH;
+        } else {
+            auth_fails = 0;
+            fails_save();
+            rx_len = args;
+            switch (rx_type) {
+            case CMD_SET_CODE:
+                reason = cmd_set_code();
+                break;
+            case CMD_LOAD:
+                reason = cmd_load();
+                break;
+            case CMD_SET_LEVEL:
+                reason = cmd_set_level();
+                break;
+            case CMD_SET_MODE:
+                reason = cmd_set_mode();
+                break;
+            case CMD_TIME:
+                reason = cmd_time();
+                break;
+            case CMD_SET_TIMEOUT:
+                reason = ERR_NONE;
+                if (rx_buf[0] == 0u)
+                    reason = ERR_BAD_VALUE;
+                else
+                    timeout_min = rx_buf[0];
+                break;
+            default: /* CMD_LOGIN: the MAC was the point */
+                reason = ERR_NONE;
+                break;
+            }
+        }
+    }
     seq_valid = 1;
     last_seq = rx_seq;
     last_crc = rx_crc;
@@ -846,7 +869,7 @@ void board_rx_byte(uint8_t byte)
     default: /* RX_CRC2 */
         rx_state = RX_HUNT;
         if (rx_crc_hi == (uint8_t)(rx_crc >> 8) && byte == (uint8_t)(rx_crc & 0xFFu))
-            handle_frame();
+            rx_ready = 1;
         else
             note_error(ERR_CRC);
         break;

@@ -109,7 +109,8 @@
 #define ST_LOCKOUT_S 21   /* 2 bytes, big-endian: seconds until authenticated commands are heard again */
 
 void board_init(void);                 /* power-on / reset */
-void board_rx_byte(uint8_t byte);      /* feed one received byte */
+void board_rx_byte(uint8_t byte);      /* feed one received byte ... */
+void board_poll(void);                 /* ... then call this: handles a complete frame */
 void board_tick_10ms(void);            /* real-time tick: frame gap timer */
 void board_tick_second(void);          /* board clock: hour stepping, link timeout */
 void board_link_error(uint8_t err);    /* HAL-detected error (ERR_OVERRUN, ERR_FRAMING): counted, parser reset */

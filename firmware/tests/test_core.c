@@ -119,8 +119,10 @@ static size_t frame(uint8_t *buf, uint8_t s, uint8_t type, const uint8_t *payloa
 static void feed(const uint8_t *buf, size_t n)
 {
     size_t i;
-    for (i = 0; i < n; i++)
+    for (i = 0; i < n; i++) {
         board_rx_byte(buf[i]);
+        board_poll();
+    }
 }
 
 #define REPLY_TYPE (tx_len >= 8 ? tx[5] : 0)

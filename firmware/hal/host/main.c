@@ -302,8 +302,10 @@ int main(int argc, char **argv)
         if (poll(&pfd, 1, wait_ms) > 0 && (pfd.revents & POLLIN)) {
             uint8_t buf[256];
             ssize_t n = read(master_fd, buf, sizeof buf), k;
-            for (k = 0; k < n; k++)
+            for (k = 0; k < n; k++) {
                 board_rx_byte(buf[k]);
+                board_poll();
+            }
         }
         if (reset_requested) {
             reset_requested = 0;

@@ -87,7 +87,9 @@ void hal_eeprom_write(uint8_t addr, uint8_t value)
     EECON1 |= EECON1_WREN;
     /* The unlock sequence must be these exact instructions back to back
      * (no bank switches in between, no interrupt), hence assembler. */
-    irq_off();
+    do {
+        INTCON &= (uint8_t)~INTCON_GIE; /* inline, not irq_off(): the PIC16 stack is 8 deep */
+    } while (INTCON & INTCON_GIE);
     __asm
         extern  _EECON2
         BANKSEL _EECON2
@@ -97,7 +99,7 @@ void hal_eeprom_write(uint8_t addr, uint8_t value)
         movwf   _EECON2
         bsf     _EECON1, 1
     __endasm;
-    irq_on();
+    INTCON |= INTCON_GIE;
     EECON1 &= (uint8_t)~EECON1_WREN;
     while (EECON1 & EECON1_WR)
         CLRWDT(); /* ~4 ms per byte */
@@ -167,6 +169,7 @@ void main(void)
             } else {
                 byte = RCREG;
                 board_rx_byte(byte);
+                board_poll();
             }
         }
         if (ticks_pending) {
