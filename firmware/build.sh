@@ -4,6 +4,7 @@
 #   bash firmware/build.sh host   -> build/host/alm-board-host (the virtual board) and build/host/test_core
 #   bash firmware/build.sh pic-hang -> build/hang/firmware.cod: test build whose loop hangs at level 20
 #                                    (the watchdog test in tests/test_board_gpsim.py)
+#   bash firmware/build.sh fuzz   -> build/host/fuzz_frames (ASan + UBSan; run: build/host/fuzz_frames 10000000)
 #   bash firmware/build.sh        -> host and pic
 # The PIC build needs the toolchain from firmware/toolchain.sh.
 set -euo pipefail
@@ -20,6 +21,14 @@ build_host() {
     "$CC" "${CFLAGS_HOST[@]}" -o "$out/host/test_core" \
         "$here/core/board.c" "$here/core/crc16.c" "$here/tests/test_core.c"
     echo "host: $out/host/alm-board-host $out/host/test_core"
+}
+
+build_fuzz() {
+    mkdir -p "$out/host"
+    "$CC" -std=c99 -O1 -g -Wall -Wextra -Werror -pedantic -D_DEFAULT_SOURCE -DBOARD_TEST_HOOKS \
+        -fsanitize=address,undefined -fno-sanitize-recover=all -o "$out/host/fuzz_frames" \
+        "$here/core/board.c" "$here/core/crc16.c" "$here/tests/fuzz_frames.c"
+    echo "fuzz: $out/host/fuzz_frames"
 }
 
 build_pic() {
@@ -49,6 +58,7 @@ case "$what" in
     host) build_host ;;
     pic) build_pic ;;
     pic-hang) build_pic hang-obj /hang -DALM_TEST_HANG ;;
+    fuzz) build_fuzz ;;
     all) build_host; build_pic ;;
-    *) echo "usage: build.sh [host|pic|all]" >&2; exit 2 ;;
+    *) echo "usage: build.sh [host|pic|pic-hang|fuzz|all]" >&2; exit 2 ;;
 esac

@@ -771,6 +771,9 @@ void board_poll(void)
             auth_fails = 0;
             fails_save();
             rx_len = args;
+#ifdef BOARD_TEST_HOOKS
+            board_test_applied(rx_type, rx_seq, rx_buf, args); /* the fuzz harness watches this */
+#endif
             switch (rx_type) {
             case CMD_SET_CODE:
                 reason = cmd_set_code();

@@ -118,6 +118,10 @@ void board_watchdog_reset(void);       /* after board_init: the reset was the wa
 /* Like a PIC programmer writing the EEPROM: pairing record (code + key) into slot A. */
 void board_program_pairing(uint16_t code, const uint8_t *key);
 uint8_t board_eeprom_paired(void);     /* host only: the EEPROM holds a valid pairing record */
+#ifdef BOARD_TEST_HOOKS
+/* Test builds only: called for every authenticated command about to be executed. */
+void board_test_applied(uint8_t type, uint8_t seq, const uint8_t *args, uint8_t n);
+#endif
 void board_status(void);               /* fill board_st[] as in the STATUS reply */
 extern uint8_t board_st[STATUS_LEN];
 uint8_t board_output_level(void);
