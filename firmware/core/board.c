@@ -54,6 +54,7 @@ static uint8_t xb[8];            /* XTEA block / CBC-MAC state */
  * in the EEPROM record only (RAM is 368 bytes); sched_base is its slot. */
 static uint8_t sched_base;
 static uint32_t sched_start;     /* hour number of levels[0] */
+static uint8_t sched_hour;       /* its hour of day (kept, so no 32-bit modulo is needed) */
 static uint8_t sched_count;
 static uint32_t now_hour;        /* hour number of the board clock */
 static uint8_t clock_set;
@@ -255,7 +256,7 @@ static void boot_next(void)
 
 static uint8_t sched_level(uint8_t i)
 {
-    return hal_eeprom_read((uint8_t)(sched_base + 6u + i));
+    return hal_eeprom_read((uint8_t)(sched_base + 7u + i));
 }
 
 static void sched_load(void)
@@ -266,17 +267,18 @@ static void sched_load(void)
     sched_base = base;
     if (base == 0xFFu)
         return;
-    n = hal_eeprom_read((uint8_t)(base + 5u));
+    n = hal_eeprom_read((uint8_t)(base + 6u));
     if (n > BOARD_MAX_HOURS)
         return;
     for (i = 0; i < 4u; i++)
         sched_start = (sched_start << 8) | hal_eeprom_read((uint8_t)(base + 1u + i));
+    sched_hour = hal_eeprom_read((uint8_t)(base + 5u));
     sched_count = n;
 }
 
-/* New schedule record from ``start`` with ``count`` levels: from rx_buf[1..] when
- * set_at = 0xFF (LOAD), else the current levels with hour ``set_at`` = rx_buf[0]. */
-static void sched_save(uint32_t start, uint8_t count, uint8_t set_at)
+/* New schedule record from ``start`` (hour of day ``hour``) with ``count`` levels: from
+ * rx_buf[1..] when set_at = 0xFF (LOAD), else the current levels with hour ``set_at`` = rx_buf[0]. */
+static void sched_save(uint32_t start, uint8_t hour, uint8_t count, uint8_t set_at)
 {
     uint8_t i, v, old = sched_base, old_count = sched_count;
     EE_BEGIN(EE_SCHED_A, EE_SCHED_B, old, EE_SCHED_DATA);
@@ -284,6 +286,7 @@ static void sched_save(uint32_t start, uint8_t count, uint8_t set_at)
     ee_data((uint8_t)(start >> 16));
     ee_data((uint8_t)(start >> 8));
     ee_data((uint8_t)start);
+    ee_data(hour);
     ee_data(count);
     for (i = 0; i < BOARD_MAX_HOURS; i++) {
         v = 0;
@@ -293,13 +296,14 @@ static void sched_save(uint32_t start, uint8_t count, uint8_t set_at)
         } else if (i == set_at) {
             v = rx_buf[0];
         } else if (old != 0xFFu && i < old_count && i < count) {
-            v = hal_eeprom_read((uint8_t)(old + 6u + i));
+            v = hal_eeprom_read((uint8_t)(old + 7u + i));
         }
         ee_data(v);
     }
     EE_FINISH();
     sched_base = ee_slot;
     sched_start = start;
+    sched_hour = hour;
     sched_count = count;
 }
 
@@ -331,6 +335,12 @@ static uint32_t key_word(uint8_t i)
 
 static uint32_t xv0, xv1, xsum;
 
+/* ((v << 4) ^ (v >> 5)) + v, once as a function: SDCC expands 32-bit shifts inline */
+static uint32_t xtea_mix(uint32_t v)
+{
+    return ((v << 4) ^ (v >> 5)) + v;
+}
+
 static void xtea_block(void)
 {
     uint8_t i;
@@ -338,9 +348,9 @@ static void xtea_block(void)
     xv1 = ((uint32_t)xb[4] << 24) | ((uint32_t)xb[5] << 16) | ((uint32_t)xb[6] << 8) | xb[7];
     xsum = 0;
     for (i = 0; i < 32u; i++) {
-        xv0 += (((xv1 << 4) ^ (xv1 >> 5)) + xv1) ^ (xsum + key_word((uint8_t)(xsum & 3u)));
+        xv0 += xtea_mix(xv1) ^ (xsum + key_word((uint8_t)(xsum & 3u)));
         xsum += 0x9E3779B9UL;
-        xv1 += (((xv0 << 4) ^ (xv0 >> 5)) + xv0) ^ (xsum + key_word((uint8_t)((xsum >> 11) & 3u)));
+        xv1 += xtea_mix(xv0) ^ (xsum + key_word((uint8_t)((xsum >> 11) & 3u)));
     }
     xb[0] = (uint8_t)(xv0 >> 24);
     xb[1] = (uint8_t)(xv0 >> 16);
@@ -492,7 +502,7 @@ void board_status(void)
     board_st[ST_OUTPUT] = board_output_level();
     board_st[ST_LAST_ERROR] = last_error;
     board_st[ST_TIMEOUT_MIN] = timeout_min;
-    board_st[ST_START_HOUR] = (uint8_t)(sched_start % 24u);
+    board_st[ST_START_HOUR] = sched_hour;
     board_st[ST_COUNT] = sched_count;
     board_st[ST_LAST_SEQ] = last_seq;
     board_st[ST_LINK_ERRORS] = (uint8_t)(link_errors >> 8);
@@ -582,7 +592,8 @@ static uint8_t cmd_load(void)
     /* Validated as a whole before anything is touched: all or nothing.
      * rx_buf[0] = hours from the board's current hour until levels[0] begins:
      * "start at 15:00" sent at 14:30 is 1, never "23 hours ago". */
-    sched_save(now_hour + rx_buf[0], count, 0xFFu);
+    i = (uint8_t)(clock_h + rx_buf[0]);
+    sched_save(now_hour + rx_buf[0], i >= 24u ? (uint8_t)(i - 24u) : i, count, 0xFFu);
     /* Only an authenticated schedule push proves the PC is alive. */
     idle_s = 0;
     idle_min = 0;
@@ -596,9 +607,9 @@ static uint8_t cmd_set_level(void)
     if (!clock_set)
         return ERR_NO_SCHEDULE;
     if (hours_left() == 0u || waiting())
-        sched_save(now_hour, 1, 0);
+        sched_save(now_hour, clock_h, 1, 0);
     else
-        sched_save(sched_start, sched_count, (uint8_t)sched_pos());
+        sched_save(sched_start, sched_hour, sched_count, (uint8_t)sched_pos());
     mode = MODE_OPTIMIZED;
     why = WHY_NONE;
     return ERR_NONE;
@@ -626,7 +637,7 @@ static uint8_t cmd_time(void)
     uint16_t day = (uint16_t)(((uint16_t)rx_buf[0] << 8) | rx_buf[1]);
     if (rx_buf[2] > 23u || rx_buf[3] > 59u || rx_buf[4] > 59u)
         return ERR_BAD_VALUE;
-    now_hour = (uint32_t)day * 24u + rx_buf[2];
+    now_hour = (((uint32_t)day << 4) + ((uint32_t)day << 3)) + rx_buf[2]; /* day * 24, no multiply routine */
     clock_h = rx_buf[2];
     clock_m = rx_buf[3];
     clock_s = rx_buf[4];
@@ -701,7 +712,7 @@ void board_poll(void)
                 tx_byte(board_st[i]);
         } else if (rx_type == CMD_READ) {
             tx_begin(CMD_READ | REPLY_ACK, (uint8_t)(2u + sched_count));
-            tx_byte((uint8_t)(sched_start % 24u));
+            tx_byte(sched_hour);
             tx_byte(sched_count);
             for (i = 0; i < sched_count; i++)
                 tx_byte(sched_level(i));

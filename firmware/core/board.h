@@ -82,7 +82,7 @@
 #define EE_BOOT_DATA 2u    /* boot counter u16: the high half of every nonce */
 #define EE_SCHED_A 0x40u
 #define EE_SCHED_B 0x80u
-#define EE_SCHED_DATA (5u + BOARD_MAX_HOURS) /* start (hours since 2000-01-01) u32, count, levels */
+#define EE_SCHED_DATA (6u + BOARD_MAX_HOURS) /* start (hours since 2000-01-01) u32, its hour of day, count, levels */
 
 #define STATUS_LEN 23u
 #define ST_PROTO 0
