@@ -17,9 +17,9 @@ CFLAGS_HOST=(-std=c99 -O2 -Wall -Wextra -Werror -pedantic -D_XOPEN_SOURCE=700 -D
 build_host() {
     mkdir -p "$out/host"
     "$CC" "${CFLAGS_HOST[@]}" -o "$out/host/alm-board-host" \
-        "$here/core/board.c" "$here/core/crc16.c" "$here/hal/host/main.c"
+        "$here/core/board.c" "$here/core/mac.c" "$here/core/crc16.c" "$here/hal/host/main.c"
     "$CC" "${CFLAGS_HOST[@]}" -o "$out/host/test_core" \
-        "$here/core/board.c" "$here/core/crc16.c" "$here/tests/test_core.c"
+        "$here/core/board.c" "$here/core/mac.c" "$here/core/crc16.c" "$here/tests/test_core.c"
     echo "host: $out/host/alm-board-host $out/host/test_core"
 }
 
@@ -27,7 +27,7 @@ build_fuzz() {
     mkdir -p "$out/host"
     "$CC" -std=c99 -O1 -g -Wall -Wextra -Werror -pedantic -D_DEFAULT_SOURCE -DBOARD_TEST_HOOKS \
         -fsanitize=address,undefined -fno-sanitize-recover=all -o "$out/host/fuzz_frames" \
-        "$here/core/board.c" "$here/core/crc16.c" "$here/tests/fuzz_frames.c"
+        "$here/core/board.c" "$here/core/mac.c" "$here/core/crc16.c" "$here/tests/fuzz_frames.c"
     echo "fuzz: $out/host/fuzz_frames"
 }
 
@@ -44,7 +44,7 @@ build_pic() {
     local flags=(-mpic14 -p16f877a -c --std-c99 --opt-code-size --no-warn-non-free
                  -I"$here/.toolchain/sdcc/share/sdcc/include" ${3:-})
     local objs=()
-    for src in core/board.c core/crc16.c hal/pic16f877a/sfr.c hal/pic16f877a/main.c; do
+    for src in core/board.c core/mac.c core/crc16.c hal/pic16f877a/sfr.c hal/pic16f877a/main.c; do
         local o="$obj/$(basename "${src%.c}").o"
         "$sdcc" "${flags[@]}" -o "$o" "$here/$src"
         objs+=("$o")

@@ -217,12 +217,12 @@ def test_framing_error_does_not_stop_the_receiver(tmp_path, cod):
 
 
 def test_overrun_resets_the_parser_and_the_next_frame_is_answered(tmp_path, cod):
-    """A second frame sent while the board transmits its 27-byte STATUS reply overflows the
+    """A second frame sent while the board transmits its 36-byte STATUS reply overflows the
     2-byte FIFO (OERR). The receiver is restarted, the stale FIFO bytes and the half frame
     are dropped, and a frame sent right after the reply is answered."""
     fr = P.encode_frame
     steps = [
-        (fr(1, P.CMD_STATUS) + fr(2, P.CMD_STATUS), 200_000),  # 2 arrives during the reply to 1
+        (fr(1, P.CMD_STATUS) + fr(2, P.CMD_STATUS), 260_000),  # 2 arrives during the reply to 1
         (fr(3, P.CMD_STATUS), 250_000),
     ]
     _, tx = run_gpsim(tmp_path, cod, steps)
@@ -262,18 +262,18 @@ def test_timer_period_gives_exact_10_ms_ticks(tmp_path, cod):
 
 
 def test_clock_keeps_time_while_answering_status_polls(tmp_path, cod):
-    """Blocking transmits used to swallow the 10 ms ticks (each 27-byte STATUS reply
-    is 28 ms on the wire). 100 polls in 4 s: the board clock still counts 4 s."""
+    """Blocking transmits used to swallow the 10 ms ticks (each 36-byte STATUS reply
+    is 38 ms on the wire). 100 polls in 5 s: the board clock still counts 5 s."""
     addr = ram_address("clock_s")
-    steps = [(P.encode_frame(k, P.CMD_STATUS), 200_000) for k in range(100)]
+    steps = [(P.encode_frame(k, P.CMD_STATUS), 250_000) for k in range(100)]
     steps.append((None, int(0.3 * CYCLES_PER_S)))
     _, tx = run_gpsim(tmp_path, cod, steps, watch=[f"0x{addr:x}"])
     assert len(replies(tx)) == 100
     ticks = second_writes(run_gpsim.writes, addr)[1:]
-    total_s = (100 * 200_000 + int(0.3 * CYCLES_PER_S)) / CYCLES_PER_S
+    total_s = (100 * 250_000 + int(0.3 * CYCLES_PER_S)) / CYCLES_PER_S
     assert len(ticks) == int(total_s + (START_CYCLE / CYCLES_PER_S))  # one write per board second
-    # every second lands within one reply (28 ms) of its exact cycle
-    assert all(abs((c - ticks[0]) - k * CYCLES_PER_S) < 150_000 for k, c in enumerate(ticks))
+    # every second lands within one reply (38 ms) of its exact cycle
+    assert all(abs((c - ticks[0]) - k * 100 * 8 * 6249) < 200_000 for k, c in enumerate(ticks))
 
 
 @pytest.fixture(scope="module")

@@ -3,6 +3,7 @@
 #include "board.h"
 #include "crc16.h"
 #include "hal.h"
+#include "mac.h"
 
 #define RX_HUNT 0u
 #define RX_SYNC2 1u
@@ -20,12 +21,12 @@
 static uint8_t rx_state;
 static uint8_t rx_len;
 static uint8_t rx_pos;
-static uint8_t rx_seq;
-static uint8_t rx_type;
+uint8_t rx_seq;
+uint8_t rx_type;
 static uint8_t rx_idle;
 static uint8_t rx_crc_hi;
 static uint16_t rx_crc;
-static uint8_t rx_buf[BOARD_MAX_PAYLOAD];
+uint8_t rx_buf[BOARD_MAX_PAYLOAD];
 static uint8_t rx_ready; /* a CRC-valid frame waits for board_poll() */
 
 /* transmitter */
@@ -40,15 +41,15 @@ static uint8_t last_reason;
 
 /* pairing and authentication */
 static uint8_t paired;
-static uint16_t code;
-static uint8_t pair_base;        /* EEPROM slot of the pairing record: the key is read from there */
-static uint8_t nonce_b[4];       /* boot counter u16, challenge counter u16 */
+uint16_t code;
+uint8_t pair_base;        /* EEPROM slot of the pairing record: the key is read from there */
+uint8_t nonce_b[4];       /* boot counter u16, challenge counter u16 */
 static uint8_t nonce_live;       /* a challenge was issued and not used yet */
 static uint16_t boot_count;
 static uint16_t challenge_count;
 static uint8_t auth_fails;       /* kept in EEPROM: a reset does not forgive */
 static uint16_t lockout_s;
-static uint8_t xb[8];            /* XTEA block / CBC-MAC state */
+uint8_t xb[8];            /* XTEA block / CBC-MAC state */
 
 /* schedule and clock: positions are hours since 2000-01-01 00:00. The levels live
  * in the EEPROM record only (RAM is 368 bytes); sched_base is its slot. */
@@ -62,6 +63,17 @@ static uint8_t clock_h;
 static uint8_t clock_m;
 static uint8_t clock_s;
 
+/* actuation (see PROTOCOL.md, "Actuation") */
+static uint8_t out_mode;
+static uint16_t min_on_s, min_off_s;
+static uint8_t engaged;          /* the relay holds the AC: optimized, or handing back */
+static uint8_t comp_on;          /* compressor called (relay mode) */
+static uint16_t comp_s;          /* seconds in the present compressor state, saturating */
+static uint16_t hour_on_s;       /* compressor seconds this hour */
+static uint16_t last_on_s;       /* ... in the last full hour */
+static uint8_t pwm_frac;         /* PWM mode: level-seconds not yet a whole full-power second */
+static uint8_t set_base;         /* EEPROM slot of the actuation settings */
+
 /* mode and fail-safe */
 static uint8_t mode;
 static uint8_t why;
@@ -73,7 +85,6 @@ static uint16_t link_errors;
 
 /* Globals rather than out-pointers: on pic14 every store through a pointer is a
  * library call, which costs far more code than a fixed address. */
-uint8_t board_st[STATUS_LEN];
 uint8_t board_leds[3];
 
 static void note_error(uint8_t err)
@@ -254,10 +265,8 @@ static void boot_next(void)
     challenge_count = 0;
 }
 
-static uint8_t sched_level(uint8_t i)
-{
-    return hal_eeprom_read((uint8_t)(sched_base + 7u + i));
-}
+/* a macro, not a function: it is reached 6 calls deep (PIC16 stack: 8) */
+#define sched_level(i) hal_eeprom_read((uint8_t)(sched_base + 7u + (i)))
 
 static void sched_load(void)
 {
@@ -323,79 +332,6 @@ void board_program_pairing(uint16_t new_code, const uint8_t *new_key)
     pairing_save(1);
 }
 #endif
-
-/* ---- XTEA (Needham & Wheeler 1997), 32 cycles, on xb[0..7] big-endian ---- */
-
-static uint32_t key_word(uint8_t i)
-{
-    uint8_t a = (uint8_t)(pair_base + 3u + (uint8_t)(i << 2));
-    return ((uint32_t)hal_eeprom_read(a) << 24) | ((uint32_t)hal_eeprom_read((uint8_t)(a + 1u)) << 16) |
-           ((uint32_t)hal_eeprom_read((uint8_t)(a + 2u)) << 8) | hal_eeprom_read((uint8_t)(a + 3u));
-}
-
-static uint32_t xv0, xv1, xsum;
-
-/* ((v << 4) ^ (v >> 5)) + v, once as a function: SDCC expands 32-bit shifts inline */
-static uint32_t xtea_mix(uint32_t v)
-{
-    return ((v << 4) ^ (v >> 5)) + v;
-}
-
-static void xtea_block(void)
-{
-    uint8_t i;
-    xv0 = ((uint32_t)xb[0] << 24) | ((uint32_t)xb[1] << 16) | ((uint32_t)xb[2] << 8) | xb[3];
-    xv1 = ((uint32_t)xb[4] << 24) | ((uint32_t)xb[5] << 16) | ((uint32_t)xb[6] << 8) | xb[7];
-    xsum = 0;
-    for (i = 0; i < 32u; i++) {
-        xv0 += xtea_mix(xv1) ^ (xsum + key_word((uint8_t)(xsum & 3u)));
-        xsum += 0x9E3779B9UL;
-        xv1 += xtea_mix(xv0) ^ (xsum + key_word((uint8_t)((xsum >> 11) & 3u)));
-    }
-    xb[0] = (uint8_t)(xv0 >> 24);
-    xb[1] = (uint8_t)(xv0 >> 16);
-    xb[2] = (uint8_t)(xv0 >> 8);
-    xb[3] = (uint8_t)xv0;
-    xb[4] = (uint8_t)(xv1 >> 24);
-    xb[5] = (uint8_t)(xv1 >> 16);
-    xb[6] = (uint8_t)(xv1 >> 8);
-    xb[7] = (uint8_t)xv1;
-}
-
-/* Byte k of the authenticated message: nonce[4] code[2] TYPE arglen SEQ args..., zero padded.
- * The length sits in the first block, so CBC-MAC over these prefix-free messages is sound. */
-static uint8_t msg_byte(uint8_t k, uint8_t arglen)
-{
-    if (k < 4u)
-        return nonce_b[k];
-    if (k == 4u)
-        return (uint8_t)(code >> 8);
-    if (k == 5u)
-        return (uint8_t)(code & 0xFFu);
-    if (k == 6u)
-        return rx_type;
-    if (k == 7u)
-        return arglen;
-    if (k == 8u)
-        return rx_seq;
-    k = (uint8_t)(k - 9u);
-    return k < arglen ? rx_buf[k] : 0u;
-}
-
-static uint8_t mac_ok(uint8_t arglen)
-{
-    uint8_t k, j, n = (uint8_t)(9u + arglen), diff = 0;
-    for (j = 0; j < 8u; j++)
-        xb[j] = 0;
-    for (k = 0; k < n; k = (uint8_t)(k + 8u)) {
-        for (j = 0; j < 8u; j++)
-            xb[j] ^= msg_byte((uint8_t)(k + j), arglen);
-        xtea_block();
-    }
-    for (j = 0; j < BOARD_MAC_LEN; j++)
-        diff |= (uint8_t)(xb[j] ^ rx_buf[arglen + j]);
-    return diff == 0u;
-}
 
 /* ---- schedule position ---- */
 
@@ -473,44 +409,137 @@ void board_watchdog_reset(void)
     go_default(WHY_WATCHDOG);
 }
 
+static uint16_t minutes_s(uint8_t m)
+{
+    return (uint16_t)(((uint16_t)m << 6) - ((uint16_t)m << 2)); /* m * 60 without a multiply routine */
+}
+
 static void update_outputs(void)
 {
+    uint8_t level, active;
+    uint16_t target;
     /* Fail-safe first: an optimized board whose plan has run out lets go. */
     if (mode == MODE_OPTIMIZED && hours_left() == 0u)
         go_default(WHY_SCHEDULE_END);
-    board_led_pattern(board_output_level());
+    level = board_output_level();
     /* Waiting for a plan that starts later: the AC stays on its thermostat until then. */
-    hal_outputs(board_leds[0], board_leds[1], board_leds[2], (mode == MODE_OPTIMIZED && !waiting()) ? 1u : 0u);
+    active = mode == MODE_OPTIMIZED && !waiting();
+    if (active && !engaged) {
+        /* Taking over: the thermostat may have stopped the compressor just now. */
+        engaged = 1;
+        comp_on = 0;
+        comp_s = 0;
+    } else if (!active && engaged) {
+        /* Handing back only when the compressor has run its minimum on time (the thermostat
+         * may stop it) or been off its minimum off time (the thermostat may start it). */
+        if (out_mode == OUT_PWM || (comp_on ? comp_s >= min_on_s : comp_s >= min_off_s)) {
+            engaged = 0;
+            comp_on = 0;
+            comp_s = 0;
+        }
+    }
+    if (engaged && out_mode == OUT_RELAY) {
+        /* level n = n * 3 min of compressor time in the hour, at its start, every run at
+         * least min_on long and every pause at least min_off long. */
+        target = (uint16_t)(((uint16_t)level << 7) + ((uint16_t)level << 5) + ((uint16_t)level << 4) +
+                            ((uint16_t)level << 2)); /* level * 180 s */
+        if (comp_on) {
+            if (hour_on_s >= target && comp_s >= min_on_s) {
+                comp_on = 0;
+                comp_s = 0;
+            }
+        } else if (active && target > hour_on_s && (uint16_t)(target - hour_on_s) >= min_on_s &&
+                   comp_s >= min_off_s) {
+            comp_on = 1;
+            comp_s = 0;
+        }
+    }
+    board_led_pattern(level);
+    hal_outputs(board_leds[0], board_leds[1], board_leds[2], engaged, comp_on,
+                (engaged && out_mode == OUT_PWM) ? level : 0u);
 }
+
+static void settings_load(void)
+{
+    uint8_t base = ee_newest(EE_SET_A, EE_SET_B, EE_SET_DATA), on = BOARD_MIN_ON_MIN, off = BOARD_MIN_OFF_MIN;
+    set_base = base;
+    out_mode = OUT_RELAY;
+    if (base != 0xFFu) {
+        out_mode = hal_eeprom_read((uint8_t)(base + 1u));
+        on = hal_eeprom_read((uint8_t)(base + 2u));
+        off = hal_eeprom_read((uint8_t)(base + 3u));
+    }
+    min_on_s = minutes_s(on);
+    min_off_s = minutes_s(off);
+}
+
+static uint8_t cmd_set_actuation(void)
+{
+    if (rx_buf[0] > OUT_PWM || rx_buf[1] == 0u || rx_buf[1] > BOARD_MAX_MIN_TIME || rx_buf[2] == 0u ||
+        rx_buf[2] > BOARD_MAX_MIN_TIME)
+        return ERR_BAD_VALUE;
+    EE_BEGIN(EE_SET_A, EE_SET_B, set_base, EE_SET_DATA);
+    ee_data(rx_buf[0]);
+    ee_data(rx_buf[1]);
+    ee_data(rx_buf[2]);
+    EE_FINISH();
+    set_base = ee_slot;
+    out_mode = rx_buf[0];
+    min_on_s = minutes_s(rx_buf[1]);
+    min_off_s = minutes_s(rx_buf[2]);
+    return ERR_NONE;
+}
+
+/* One byte of the STATUS reply, computed when sent: no 28-byte buffer in the PIC's RAM. */
+uint8_t board_status_byte(uint8_t i)
+{
+    int16_t p;
+    switch (i) {
+    case ST_PROTO: return BOARD_PROTO_VERSION;
+    case ST_FW_MAJOR: return BOARD_FW_MAJOR;
+    case ST_FW_MINOR: return BOARD_FW_MINOR;
+    case ST_MODE: return mode;
+    case ST_WHY: return why;
+    case ST_FLAGS:
+        return (uint8_t)((paired ? 1u : 0u) | (sched_count ? 2u : 0u) | (lockout_s ? 4u : 0u) |
+                         (seq_valid ? 8u : 0u) | (waiting() ? 16u : 0u) | (clock_set ? 32u : 0u));
+    case ST_HOUR: return clock_h;
+    case ST_MINUTE: return clock_m;
+    case ST_SECOND: return clock_s;
+    case ST_INDEX:
+        p = sched_pos();
+        return (clock_set && sched_count && p > 0) ? (uint8_t)p : 0u;
+    case ST_HOURS_LEFT: return hours_left();
+    case ST_LEVEL: return scheduled_level();
+    case ST_OUTPUT: return board_output_level();
+    case ST_LAST_ERROR: return last_error;
+    case ST_TIMEOUT_MIN: return timeout_min;
+    case ST_START_HOUR: return sched_hour;
+    case ST_COUNT: return sched_count;
+    case ST_LAST_SEQ: return last_seq;
+    case ST_LINK_ERRORS: return (uint8_t)(link_errors >> 8);
+    case ST_LINK_ERRORS + 1: return (uint8_t)(link_errors & 0xFFu);
+    case ST_AUTH_FAILS: return auth_fails;
+    case ST_LOCKOUT_S: return (uint8_t)(lockout_s >> 8);
+    case ST_LOCKOUT_S + 1: return (uint8_t)(lockout_s & 0xFFu);
+    case ST_ACT: return (uint8_t)((comp_on ? 1u : 0u) | (engaged ? 2u : 0u) | (out_mode == OUT_PWM ? 4u : 0u));
+    case ST_ON_S: return (uint8_t)(hour_on_s >> 8);
+    case ST_ON_S + 1: return (uint8_t)(hour_on_s & 0xFFu);
+    case ST_LAST_ON_S: return (uint8_t)(last_on_s >> 8);
+    default: return (uint8_t)(last_on_s & 0xFFu); /* ST_LAST_ON_S + 1 */
+    }
+}
+
+#ifndef __SDCC
+uint8_t board_st[STATUS_LEN];
 
 void board_status(void)
 {
-    int16_t p = sched_pos();
-    board_st[ST_PROTO] = BOARD_PROTO_VERSION;
-    board_st[ST_FW_MAJOR] = BOARD_FW_MAJOR;
-    board_st[ST_FW_MINOR] = BOARD_FW_MINOR;
-    board_st[ST_MODE] = mode;
-    board_st[ST_WHY] = why;
-    board_st[ST_FLAGS] = (uint8_t)((paired ? 1u : 0u) | (sched_count ? 2u : 0u) | (lockout_s ? 4u : 0u) |
-                                   (seq_valid ? 8u : 0u) | (waiting() ? 16u : 0u) | (clock_set ? 32u : 0u));
-    board_st[ST_HOUR] = clock_h;
-    board_st[ST_MINUTE] = clock_m;
-    board_st[ST_SECOND] = clock_s;
-    board_st[ST_INDEX] = (clock_set && sched_count && p > 0) ? (uint8_t)p : 0u;
-    board_st[ST_HOURS_LEFT] = hours_left();
-    board_st[ST_LEVEL] = scheduled_level();
-    board_st[ST_OUTPUT] = board_output_level();
-    board_st[ST_LAST_ERROR] = last_error;
-    board_st[ST_TIMEOUT_MIN] = timeout_min;
-    board_st[ST_START_HOUR] = sched_hour;
-    board_st[ST_COUNT] = sched_count;
-    board_st[ST_LAST_SEQ] = last_seq;
-    board_st[ST_LINK_ERRORS] = (uint8_t)(link_errors >> 8);
-    board_st[ST_LINK_ERRORS + 1] = (uint8_t)(link_errors & 0xFFu);
-    board_st[ST_AUTH_FAILS] = auth_fails;
-    board_st[ST_LOCKOUT_S] = (uint8_t)(lockout_s >> 8);
-    board_st[ST_LOCKOUT_S + 1] = (uint8_t)(lockout_s & 0xFFu);
+    uint8_t i;
+    for (i = 0; i < STATUS_LEN; i++)
+        board_st[i] = board_status_byte(i);
 }
+#endif
 
 void board_init(void)
 {
@@ -531,6 +560,13 @@ void board_init(void)
     last_error = ERR_NONE;
     link_errors = 0;
     go_default(WHY_POWER_ON);
+    engaged = 0;     /* the relay drops at reset (and its pull-down holds it during the PWRT) */
+    comp_on = 0;
+    comp_s = 0;
+    hour_on_s = 0;
+    last_on_s = 0;
+    pwm_frac = 0;
+    settings_load();
     pairing_load();
     fails_load();
     start_lockout(); /* a reset restarts the delay, it does not end it */
@@ -672,6 +708,7 @@ static uint8_t arg_len(uint8_t type)
     case CMD_SET_MODE: return 1;
     case CMD_TIME: return 5;
     case CMD_SET_TIMEOUT: return 1;
+    case CMD_SET_ACTUATION: return 3;
     default: return 0xFEu; /* not an authenticated command */
     }
 }
@@ -706,10 +743,9 @@ void board_poll(void)
             return;
         }
         if (rx_type == CMD_STATUS) {
-            board_status();
             tx_begin(CMD_STATUS | REPLY_ACK, STATUS_LEN);
             for (i = 0; i < STATUS_LEN; i++)
-                tx_byte(board_st[i]);
+                tx_byte(board_status_byte(i));
         } else if (rx_type == CMD_READ) {
             tx_begin(CMD_READ | REPLY_ACK, (uint8_t)(2u + sched_count));
             tx_byte(sched_hour);
@@ -800,6 +836,9 @@ void board_poll(void)
                 break;
             case CMD_TIME:
                 reason = cmd_time();
+                break;
+            case CMD_SET_ACTUATION:
+                reason = cmd_set_actuation();
                 break;
             case CMD_SET_TIMEOUT:
                 reason = ERR_NONE;
@@ -906,6 +945,20 @@ void board_tick_10ms(void)
 
 void board_tick_second(void)
 {
+    /* the second that just ended, with the outputs it had */
+    if (comp_s != 0xFFFFu)
+        comp_s++;
+    if (engaged) {
+        if (out_mode == OUT_PWM) {
+            pwm_frac = (uint8_t)(pwm_frac + board_output_level());
+            if (pwm_frac >= BOARD_MAX_LEVEL) {
+                pwm_frac = (uint8_t)(pwm_frac - BOARD_MAX_LEVEL);
+                hour_on_s++;
+            }
+        } else if (comp_on) {
+            hour_on_s++;
+        }
+    }
     if (lockout_s)
         lockout_s--;
     if (++clock_s >= 60u) {
@@ -915,6 +968,8 @@ void board_tick_second(void)
             if (++clock_h >= 24u)
                 clock_h = 0;
             now_hour++;
+            last_on_s = hour_on_s;
+            hour_on_s = 0;
         }
     }
     if (++idle_s >= 60u) {

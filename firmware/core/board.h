@@ -35,6 +35,7 @@
 #define CMD_TIME 0x09u
 #define CMD_SET_TIMEOUT 0x0Au
 #define CMD_PAIR 0x0Bu      /* unpaired board only: code + key, once */
+#define CMD_SET_ACTUATION 0x0Cu /* output mode, minimum on and off time (minutes) */
 #define REPLY_ACK 0x80u
 #define REPLY_NAK 0xC0u
 
@@ -83,8 +84,20 @@
 #define EE_SCHED_A 0x40u
 #define EE_SCHED_B 0x80u
 #define EE_SCHED_DATA (6u + BOARD_MAX_HOURS) /* start (hours since 2000-01-01) u32, its hour of day, count, levels */
+#define EE_SET_A 0xC0u
+#define EE_SET_B 0xC8u
+#define EE_SET_DATA 3u     /* output mode, minimum on, minimum off (minutes) */
 
-#define STATUS_LEN 23u
+/* Actuation: level n = n * 3 min of compressor time in the hour (relay mode), or a
+ * 0-10 V signal n/20 (PWM mode, variable-speed units). */
+#define OUT_RELAY 0u
+#define OUT_PWM 1u
+#define BOARD_ON_S_PER_LEVEL 180u
+#define BOARD_MIN_ON_MIN 3u
+#define BOARD_MIN_OFF_MIN 5u
+#define BOARD_MAX_MIN_TIME 15u
+
+#define STATUS_LEN 28u
 #define ST_PROTO 0
 #define ST_FW_MAJOR 1
 #define ST_FW_MINOR 2
@@ -107,6 +120,9 @@
 #define ST_LINK_ERRORS 18 /* 2 bytes, big-endian, saturating */
 #define ST_AUTH_FAILS 20  /* failed authentications since the last good one (kept in EEPROM) */
 #define ST_LOCKOUT_S 21   /* 2 bytes, big-endian: seconds until authenticated commands are heard again */
+#define ST_ACT 23         /* bit0 compressor called, bit1 relay engaged (board holds the AC), bit2 PWM mode */
+#define ST_ON_S 24        /* 2 bytes: compressor seconds (full-power seconds in PWM mode) this hour so far */
+#define ST_LAST_ON_S 26   /* 2 bytes: the same for the last full hour: the energy delivered */
 
 void board_init(void);                 /* power-on / reset */
 void board_rx_byte(uint8_t byte);      /* feed one received byte ... */
@@ -122,7 +138,8 @@ uint8_t board_eeprom_paired(void);     /* host only: the EEPROM holds a valid pa
 /* Test builds only: called for every authenticated command about to be executed. */
 void board_test_applied(uint8_t type, uint8_t seq, const uint8_t *args, uint8_t n);
 #endif
-void board_status(void);               /* fill board_st[] as in the STATUS reply */
+uint8_t board_status_byte(uint8_t i);   /* byte i of the STATUS reply */
+void board_status(void);               /* host builds: fill board_st[] as in the STATUS reply */
 extern uint8_t board_st[STATUS_LEN];
 uint8_t board_output_level(void);
 void board_led_pattern(uint8_t level); /* sets board_leds[0..2] = PORTB, PORTD, PORTA bits */

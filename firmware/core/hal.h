@@ -10,7 +10,9 @@ void hal_uart_send(uint8_t byte);
 uint8_t hal_eeprom_read(uint8_t addr);
 void hal_eeprom_write(uint8_t addr, uint8_t value);
 /* Drive the outputs: LED bar bits for PORTB (LED1..8), PORTD (LED9..16),
- * PORTA bits 0..3 (LED17..20), and the relay (1 = board drives the AC). */
-void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay);
+ * PORTA bits 0..3 (LED17..20), the hand-over relay (1 = the board holds the AC, 0 = the
+ * AC's thermostat), the compressor call (relay mode) and the PWM level 0..20 (PWM mode). */
+void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay, uint8_t compressor,
+                 uint8_t pwm_level);
 
 #endif

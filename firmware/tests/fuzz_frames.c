@@ -30,7 +30,10 @@ static uint8_t eeprom[256];
 void hal_uart_send(uint8_t byte) { if (tx_len < sizeof tx) tx[tx_len++] = byte; }
 uint8_t hal_eeprom_read(uint8_t addr) { return eeprom[addr]; }
 void hal_eeprom_write(uint8_t addr, uint8_t value) { eeprom[addr] = value; }
-void hal_outputs(uint8_t b, uint8_t d, uint8_t a, uint8_t relay) { (void)b; (void)d; (void)a; (void)relay; }
+void hal_outputs(uint8_t b, uint8_t d, uint8_t a, uint8_t relay, uint8_t comp, uint8_t pwm)
+{
+    (void)b; (void)d; (void)a; (void)relay; (void)comp; (void)pwm;
+}
 
 static const uint8_t KEY[16] = {0x00, 0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77,
                                 0x88, 0x99, 0xaa, 0xbb, 0xcc, 0xdd, 0xee, 0xff};

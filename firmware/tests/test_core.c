@@ -3,6 +3,7 @@
  * The MAC is computed here by a second, independent XTEA implementation. */
 #include <setjmp.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "../core/board.h"
@@ -12,7 +13,7 @@
 static uint8_t tx[512];
 static size_t tx_len;
 static uint8_t eeprom[256];
-static uint8_t out_b, out_d, out_a, out_relay;
+static uint8_t out_b, out_d, out_a, out_relay, out_comp, out_pwm;
 static int failures, checks;
 
 /* power-cut injection: after ee_budget more writes the next one is torn and the CPU stops */
@@ -45,9 +46,9 @@ void hal_eeprom_write(uint8_t addr, uint8_t value)
         ee_budget--;
     eeprom[addr] = value;
 }
-void hal_outputs(uint8_t b, uint8_t d, uint8_t a, uint8_t relay)
+void hal_outputs(uint8_t b, uint8_t d, uint8_t a, uint8_t relay, uint8_t comp, uint8_t pwm)
 {
-    out_b = b; out_d = d; out_a = a; out_relay = relay;
+    out_b = b; out_d = d; out_a = a; out_relay = relay; out_comp = comp; out_pwm = pwm;
 }
 
 static const uint8_t KEY[16] = {0x1f, 0x2e, 0x3d, 0x4c, 0x5b, 0x6a, 0x79, 0x88,
@@ -453,9 +454,15 @@ static void test_link_timeout_only_pushes_refresh(void)
     }
     CHECK(out_relay == 1);
     seconds(1);
-    CHECK(out_relay == 0 && out_b == 0);
+    CHECK(out_b == 0 && out_comp == 0); /* fail-safe: LEDs dark, compressor not called */
     status();
-    CHECK(ST(ST_WHY) == WHY_LINK_TIMEOUT);
+    CHECK(ST(ST_WHY) == WHY_LINK_TIMEOUT && ST(ST_MODE) == MODE_DEFAULT);
+    /* the relay hands back once the compressor has been off its 5 minutes (taken over at 5:00) */
+    CHECK(out_relay == 1);
+    seconds(179);
+    CHECK(out_relay == 1);
+    seconds(1);
+    CHECK(out_relay == 0);
     auth(CMD_LOAD, sched, 3); /* an authenticated push does */
     auth(CMD_SET_MODE, &opt, 1);
     seconds(119);
@@ -621,7 +628,7 @@ static void test_plan_that_starts_later(void)
     CHECK(ST(ST_INDEX) == 0 && ST(ST_OUTPUT) == 1 && !(ST(ST_FLAGS) & 16u));
     /* a clock correction back over the start makes it wait again, forward moves it on */
     set_time(14, 59, 0);
-    CHECK(out_relay == 0);
+    CHECK(out_comp == 0 && out_b == 0); /* waiting again (the relay hands back after the minimum off) */
     set_time(17, 0, 0);
     status();
     CHECK(out_relay == 1 && ST(ST_INDEX) == 2 && ST(ST_OUTPUT) == 3);
@@ -633,8 +640,158 @@ static void test_plan_that_starts_later(void)
     CHECK(ST(ST_HOURS_LEFT) == 0 && ST(ST_MODE) == MODE_DEFAULT);
 }
 
-int main(void)
+/* ---- actuation ---- */
+
+static uint8_t set_act(uint8_t mode, uint8_t on_min, uint8_t off_min)
 {
+    uint8_t a[3] = {mode, on_min, off_min};
+    return auth(CMD_SET_ACTUATION, a, 3);
+}
+
+/* Load ``levels`` from this hour (clock at hh:00:00), optimized, then run ``hours``;
+ * on_s[k] = the board's reported compressor seconds of hour k. Checks min on/off on
+ * every transition of the compressor call and of the hand-over relay. */
+static long min_on_viol, min_off_viol, relay_viol, comp_transitions, relay_transitions;
+
+static void run_hours(const uint8_t *levels, int n, int hours, uint16_t *on_s, unsigned long on_lim, unsigned long off_lim,
+                      int toggle_at)
+{
+    uint8_t sched[50], opt = MODE_OPTIMIZED, def = MODE_DEFAULT;
+    unsigned long t, since = 0;
+    uint8_t comp = 0, relay = 0;
+    int h;
+    sched[0] = 0;
+    memcpy(sched + 1, levels, (size_t)n);
+    auth(CMD_LOAD, sched, (uint8_t)(n + 1));
+    auth(CMD_SET_MODE, &opt, 1);
+    comp = out_comp;
+    relay = out_relay;
+    for (h = 0; h < hours; h++) {
+        for (t = 0; t < 3600; t++) {
+            if (toggle_at >= 0 && h == toggle_at && t >= 600 && t < 700)
+                auth(CMD_SET_MODE, (t & 1) ? &opt : &def, 1); /* 100 mode changes in 100 s */
+            if (h > 0 && h < n && t == 10) { /* the hourly push of what is left of the plan */
+                memcpy(sched + 1, levels + h, (size_t)(n - h));
+                sched[0] = 0;
+                auth(CMD_LOAD, sched, (uint8_t)(n - h + 1));
+            }
+            board_tick_second();
+            since++;
+            if (out_relay != relay) {
+                relay_transitions++;
+                /* handed back: the compressor (on or off) has held its state long enough for
+                 * the thermostat to stop or start it */
+                if (!out_relay && since < (comp ? on_lim : off_lim))
+                    relay_viol++;
+                relay = out_relay;
+            }
+            if (out_comp != comp) {
+                comp_transitions++;
+                if (comp && since < on_lim)
+                    min_on_viol++;
+                if (!comp && since < off_lim)
+                    min_off_viol++;
+                comp = out_comp;
+                since = 0;
+            }
+        }
+        status();
+        on_s[h] = (uint16_t)((ST(ST_LAST_ON_S) << 8) | ST(ST_LAST_ON_S + 1));
+    }
+}
+
+static void test_level_becomes_compressor_time(void)
+{
+    uint8_t lv[6] = {5, 5, 10, 20, 0, 1};
+    uint16_t on[8];
+    reset_board();
+    set_time(8, 0, 0);
+    run_hours(lv, 6, 6, on, 180, 300, -1);
+    /* hour 0: 5 min off after the take-over, then 15 min on; then n * 3 min each hour */
+    CHECK(on[0] == 900 && on[1] == 900 && on[2] == 1800 && on[3] == 3600 && on[4] == 0 && on[5] == 180);
+    CHECK(min_on_viol == 0 && min_off_viol == 0 && relay_viol == 0);
+    /* level 19 then 19: 57 min on, but a 3-min pause is shorter than 5: the run goes on */
+    {
+        uint8_t l19[3] = {19, 19, 19};
+        reset_board();
+        set_time(8, 0, 0);
+        min_on_viol = min_off_viol = relay_viol = 0;
+        run_hours(l19, 3, 3, on, 180, 300, -1);
+        CHECK(min_on_viol == 0 && min_off_viol == 0 && relay_viol == 0);
+        CHECK(on[0] == 3300 && on[1] + on[2] >= 2 * 3300 && on[1] <= 3600);
+    }
+}
+
+static void test_compressor_protection_under_mode_changes(void)
+{
+    uint8_t lv[4] = {12, 12, 12, 12};
+    uint16_t on[4];
+    reset_board();
+    set_time(8, 0, 0);
+    min_on_viol = min_off_viol = relay_viol = comp_transitions = relay_transitions = 0;
+    run_hours(lv, 4, 3, on, 180, 300, 1);
+    /* 100 SET_MODE frames used to give 101 relay transitions; now the pauses stay >= 5 min */
+    CHECK(min_on_viol == 0 && min_off_viol == 0 && relay_viol == 0);
+    CHECK(relay_transitions <= 3 && comp_transitions <= 10); /* ~2 a hour at level 12, + one hand-over */
+    printf("100 mode changes: %ld relay transitions, %ld compressor transitions in 3 h\n", relay_transitions, comp_transitions);
+    /* custom limits 2/7 min, persisted across a reset */
+    CHECK(set_act(OUT_RELAY, 2, 7) == (CMD_SET_ACTUATION | REPLY_ACK));
+    CHECK(set_act(OUT_RELAY, 0, 7) == (CMD_SET_ACTUATION | REPLY_NAK) && nak_reason() == ERR_BAD_VALUE);
+    board_init();
+    set_time(12, 0, 0);
+    min_on_viol = min_off_viol = relay_viol = 0;
+    {
+        uint8_t lv2[3] = {3, 17, 2};
+        run_hours(lv2, 3, 3, on, 120, 420, -1);
+        CHECK(min_on_viol == 0 && min_off_viol == 0 && relay_viol == 0);
+        CHECK(on[0] == 540 && on[2] == 360); /* 7 min off first, then 9 min; 2 * 3 min */
+    }
+}
+
+static void test_pwm_mode(void)
+{
+    uint8_t lv[2] = {10, 4}, sched[3] = {0, 10, 4}, opt = MODE_OPTIMIZED;
+    (void)lv;
+    reset_board();
+    set_time(8, 0, 0);
+    CHECK(set_act(OUT_PWM, 3, 5) == (CMD_SET_ACTUATION | REPLY_ACK));
+    auth(CMD_LOAD, sched, 3);
+    auth(CMD_SET_MODE, &opt, 1);
+    CHECK(out_relay == 1 && out_pwm == 10 && out_comp == 0);
+    seconds(3600);
+    status();
+    CHECK(ST(ST_LAST_ON_S) == (1800 >> 8) && ST(ST_LAST_ON_S + 1) == (1800 & 0xFF) && (ST(ST_ACT) & 4u));
+    CHECK(out_pwm == 4);
+}
+
+/* test_core --actuate MIN_ON MIN_OFF L1,L2,...: compressor seconds of each hour, one per line
+ * (the Python mirror alm_sheet/board/actuation.py is checked against this). */
+static int actuate_main(int argc, char **argv)
+{
+    uint8_t lv[48];
+    uint16_t on[48];
+    int n = 0, h;
+    char *p = argv[4];
+    if (argc < 5)
+        return 2;
+    while (*p && n < 48) {
+        lv[n++] = (uint8_t)strtol(p, &p, 10);
+        if (*p == ',')
+            p++;
+    }
+    reset_board();
+    set_time(8, 0, 0);
+    set_act(argc > 5 ? (uint8_t)atoi(argv[5]) : OUT_RELAY, (uint8_t)atoi(argv[2]), (uint8_t)atoi(argv[3]));
+    run_hours(lv, n, n, on, 0, 0, -1);
+    for (h = 0; h < n; h++)
+        printf("%u\n", on[h]);
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc > 1 && !strcmp(argv[1], "--actuate"))
+        return actuate_main(argc, argv);
     test_crc_and_xtea();
     test_status_and_reply_crc();
     test_unpaired_board_takes_only_one_pairing();
@@ -649,6 +806,9 @@ int main(void)
     test_torn_writes_boot_old_or_new();
     test_link_error_resets_the_parser();
     test_plan_that_starts_later();
+    test_level_becomes_compressor_time();
+    test_compressor_protection_under_mode_changes();
+    test_pwm_mode();
     printf("%d checks, %d failed\n", checks, failures);
     return failures ? 1 : 0;
 }

@@ -80,12 +80,15 @@ void hal_eeprom_write(uint8_t addr, uint8_t value)
     }
 }
 
-void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay)
+void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay, uint8_t compressor,
+                 uint8_t pwm_level)
 {
     (void)leds_b;
     (void)leds_d;
     (void)leds_a;
     (void)relay; /* state is printed from board_status() by the main loop */
+    (void)compressor;
+    (void)pwm_level;
 }
 
 static double now_s(void)
@@ -118,7 +121,7 @@ static void print_state(int force)
 {
     static uint8_t last[STATUS_LEN];
     static int have_last;
-    static const int keys[] = {ST_MODE, ST_WHY, ST_FLAGS, ST_HOUR, ST_INDEX, ST_HOURS_LEFT, ST_LEVEL, ST_OUTPUT};
+    static const int keys[] = {ST_MODE, ST_WHY, ST_FLAGS, ST_HOUR, ST_INDEX, ST_HOURS_LEFT, ST_LEVEL, ST_OUTPUT, ST_ACT};
     char leds[BOARD_MAX_LEVEL + 1];
     size_t i;
     int changed = force || !have_last;
@@ -133,10 +136,11 @@ static void print_state(int force)
     for (i = 0; i < BOARD_MAX_LEVEL; i++)
         leds[i] = i < board_st[ST_OUTPUT] ? '#' : '.';
     leds[BOARD_MAX_LEVEL] = '\0';
-    printf("%02u:%02u:%02u mode=%s reason=%s hour=%u index=%u left=%u level=%u leds=%s relay=%s paired=%s\n",
+    printf("%02u:%02u:%02u mode=%s reason=%s hour=%u index=%u left=%u level=%u leds=%s relay=%s compressor=%s "
+           "paired=%s\n",
            board_st[ST_HOUR], board_st[ST_MINUTE], board_st[ST_SECOND], mode_name(board_st[ST_MODE]),
            why_name(board_st[ST_WHY]), board_st[ST_HOUR], board_st[ST_INDEX], board_st[ST_HOURS_LEFT],
-           board_st[ST_OUTPUT], leds, board_st[ST_MODE] == MODE_OPTIMIZED ? "on" : "off",
+           board_st[ST_OUTPUT], leds, (board_st[ST_ACT] & 2u) ? "on" : "off", (board_st[ST_ACT] & 1u) ? "on" : "off",
            (board_st[ST_FLAGS] & 1u) ? "yes" : "no");
     fflush(stdout);
 }

@@ -3,7 +3,8 @@
  * only interrupt; watchdog on, cleared once per main-loop pass.
  *
  * Pin map: LED1..8 = RB0..RB7, LED9..16 = RD0..RD7, LED17..20 = RA0..RA3,
- * relay = RE0 (high = board drives the AC), TX = RC6, RX = RC7. */
+ * hand-over relay = RE0 (high = the board holds the AC), compressor call = RE1,
+ * 0-10 V PWM = RC1 (CCP2), TX = RC6, RX = RC7. */
 #include <stdint.h>
 #include "sfr.h"
 #include "../../core/board.h"
@@ -105,12 +106,19 @@ void hal_eeprom_write(uint8_t addr, uint8_t value)
         CLRWDT(); /* ~4 ms per byte */
 }
 
-void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay)
+/* CCPR2L for level 0..20: round(level * 255 / 20), duty = CCPR2L * 4 / 1023 (0..99.7 %) */
+static __code const uint8_t pwm_duty[21] = {0, 13, 26, 38, 51, 64, 77, 89, 102, 115, 128,
+                                            140, 153, 166, 179, 191, 204, 217, 230, 242, 255};
+
+void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay, uint8_t compressor,
+                 uint8_t pwm_level)
 {
     PORTB = leds_b;
     PORTD = leds_d;
     PORTA = leds_a & 0x0Fu;
-    PORTE = relay ? 0x01u : 0x00u;
+    PORTE = (uint8_t)((relay ? 0x01u : 0x00u) | (compressor ? 0x02u : 0x00u));
+    /* CCP2 PWM on RC1 (19.5 kHz, 10 bits) -> RC filter -> x2 amplifier = 0..10 V */
+    CCPR2L = pwm_duty[pwm_level <= BOARD_MAX_LEVEL ? pwm_level : BOARD_MAX_LEVEL];
 }
 
 static void hal_init(void)
@@ -126,8 +134,12 @@ static void hal_init(void)
     TRISA = 0xF0;          /* RA0..RA3 LEDs */
     TRISB = 0x00;
     TRISD = 0x00;
-    TRISE = 0x06;          /* RE0 relay; PSP off */
-    TRISC = 0xC0;          /* RC6/RC7 for the USART */
+    TRISE = 0x04;          /* RE0 hand-over relay, RE1 compressor call; PSP off */
+    TRISC = 0xC0;          /* RC1 PWM (CCP2), RC6/RC7 for the USART */
+    PR2 = 0xFF;            /* PWM period 256 * 4 / 20 MHz = 51.2 us (19.5 kHz) */
+    CCPR2L = 0;
+    CCP2CON = 0x0C;        /* PWM, duty 0 */
+    T2CON = 0x04;          /* Timer2 on, 1:1 */
     SPBRG = 129;           /* 20 MHz / (16 * (129 + 1)) = 9615 baud, +0.16 % */
     TXSTA = TXSTA_TXEN | TXSTA_BRGH;
     RCSTA = RCSTA_SPEN | RCSTA_CREN;
