@@ -305,6 +305,17 @@ class BoardClient:
             raise InputError(f"unknown mode {mode!r}; use 'default' or 'optimized'", where="mode")
         self.authed(P.CMD_SET_MODE, bytes([value]))
 
+    def set_actuation(self, output_mode="relay", min_on_min=3, min_off_min=5):
+        """Output mode ("relay": single-stage compressor call; "pwm": 0-10 V for a variable-speed
+        unit) and the compressor's minimum on and off times, 1..15 min (kept in the board's EEPROM)."""
+        mode = {"relay": P.OUT_RELAY, "pwm": P.OUT_PWM}.get(output_mode)
+        if mode is None:
+            raise InputError(f"unknown output mode {output_mode!r}; use 'relay' or 'pwm'", where="output mode")
+        for name, v in (("--min-on", min_on_min), ("--min-off", min_off_min)):
+            if not 1 <= int(v) <= 15:
+                raise InputError(f"{v} min is outside 1..15", where=name)
+        self.authed(P.CMD_SET_ACTUATION, bytes([mode, int(min_on_min), int(min_off_min)]))
+
     def set_link_timeout(self, minutes):
         minutes = int(minutes)
         if not 1 <= minutes <= 255:

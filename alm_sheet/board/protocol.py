@@ -33,6 +33,7 @@ CMD_SET_MODE = 0x08
 CMD_TIME = 0x09
 CMD_SET_TIMEOUT = 0x0A
 CMD_PAIR = 0x0B
+CMD_SET_ACTUATION = 0x0C
 REPLY_ACK = 0x80
 REPLY_NAK = 0xC0
 
@@ -48,6 +49,7 @@ COMMAND_NAMES = {
     CMD_TIME: "time sync",
     CMD_SET_TIMEOUT: "set link timeout",
     CMD_PAIR: "pair",
+    CMD_SET_ACTUATION: "set actuation",
 }
 
 ERR_NONE = 0x00
@@ -94,8 +96,11 @@ MODES = {MODE_DEFAULT: "default", MODE_OPTIMIZED: "optimized"}
 
 WHY = {0: "none", 1: "power-on", 2: "schedule-end", 3: "link-timeout", 4: "command", 5: "watchdog"}
 
-STATUS_LEN = 23
-AUTHENTICATED = {CMD_LOGIN, CMD_SET_CODE, CMD_LOAD, CMD_SET_LEVEL, CMD_SET_MODE, CMD_TIME, CMD_SET_TIMEOUT}
+STATUS_LEN = 28
+AUTHENTICATED = {CMD_LOGIN, CMD_SET_CODE, CMD_LOAD, CMD_SET_LEVEL, CMD_SET_MODE, CMD_TIME, CMD_SET_TIMEOUT,
+                 CMD_SET_ACTUATION}
+OUT_RELAY, OUT_PWM = 0, 1
+ON_S_PER_LEVEL = 180  # level n = n * 3 min of compressor time per hour
 SEQUENCED = AUTHENTICATED | {CMD_PAIR}
 EPOCH = _dt.date(2000, 1, 1)  # TIME carries days since this date
 
@@ -248,6 +253,11 @@ class Status:
     link_errors: int
     auth_fails: int
     lockout_s: int
+    compressor_on: bool   # the board calls the compressor (relay mode)
+    relay_engaged: bool   # the hand-over relay holds the AC (optimized, or handing back)
+    output_mode: str      # "relay" (single-stage on/off) or "pwm" (0-10 V)
+    on_s_this_hour: int   # compressor seconds so far this hour (full-power seconds in PWM mode)
+    on_s_last_hour: int   # ... in the last full hour: what the board delivered
 
     @classmethod
     def from_payload(cls, p: bytes) -> "Status":
@@ -280,6 +290,11 @@ class Status:
             link_errors=(p[18] << 8) | p[19],
             auth_fails=p[20],
             lockout_s=(p[21] << 8) | p[22],
+            compressor_on=bool(p[23] & 1),
+            relay_engaged=bool(p[23] & 2),
+            output_mode="pwm" if p[23] & 4 else "relay",
+            on_s_this_hour=(p[24] << 8) | p[25],
+            on_s_last_hour=(p[26] << 8) | p[27],
         )
 
     def leds(self) -> str:
@@ -296,7 +311,12 @@ class Status:
             f"clock: {self.hour:02d}:{self.minute:02d}:{self.second:02d}",
             f"schedule: {self.count} h from {self.start_hour:02d}:00, index {self.index}, {self.hours_left} h left",
             f"level: {self.level} scheduled, {self.output_level} output  [{self.leds()}]",
-            f"relay: {'on (board drives the AC)' if self.mode == 'optimized' else 'off (AC on its own thermostat)'}",
+            f"relay: {'on (board holds the AC)' if self.relay_engaged else 'off (AC on its own thermostat)'}"
+            + (" -- handing back after the compressor's minimum time" if self.relay_engaged and
+               self.mode != "optimized" else ""),
+            f"output: {self.output_mode}; compressor {'on' if self.compressor_on else 'off'}; "
+            f"{self.on_s_this_hour} s on this hour, {self.on_s_last_hour} s last hour "
+            f"({100 * self.on_s_last_hour / 3600:.0f} % of full power)",
             f"paired: {'yes' if self.paired else 'no'}; failed authentications: {self.auth_fails}"
             + (f", locked out for {self.lockout_s} s" if self.lockout_s else ""),
             f"link timeout: {self.timeout_min} min; link errors: {self.link_errors}; last error: {self.last_error}",

@@ -258,6 +258,17 @@ def _key_env():
     return KEY_ENV
 
 
+def cmd_actuation(args):
+    code = _code(args.code)
+    with _client(args) as board:
+        board.login(code)
+        board.set_actuation(args.output, args.min_on, args.min_off)
+        st = board.status()
+    emit([f"board on {args.port}: output {st.output_mode}, compressor minimum on {args.min_on} min, "
+          f"off {args.min_off} min"])
+    return 0
+
+
 def cmd_ports(args):
     from serial.tools import list_ports
 
@@ -317,6 +328,13 @@ def register(subparsers):
     q.add_argument("level", type=int, metavar="LEVEL")
     _link_options(q)
     q.set_defaults(func=cmd_set_level)
+    q = sub.add_parser("actuation", help="output mode (relay: single-stage, pwm: 0-10 V) and compressor "
+                                         "minimum on/off times")
+    q.add_argument("output", choices=["relay", "pwm"])
+    q.add_argument("--min-on", type=int, default=3, help="minutes, 1..15 (default 3)")
+    q.add_argument("--min-off", type=int, default=5, help="minutes, 1..15 (default 5)")
+    _link_options(q)
+    q.set_defaults(func=cmd_actuation)
     q = sub.add_parser("pair", help="pair an erased board: set its activation code and pairing key (once)")
     q.add_argument("new_code", metavar="NEW_CODE")
     _link_options(q, login=False)
