@@ -187,11 +187,22 @@ def cmd_push(args):
         part = f", hours {first}..{first + count - 1} of {len(levels)}"
         if hours and isinstance(hours[first], dt.datetime):
             part += f" = {hours[first]:%Y-%m-%d %H:%M} on"
-    emit([f"pushed {count} h from {start:02d}:00 ({label}{part}) to {args.port}; read back and verified"])
+    emit([f"pushed {count} h from {start:02d}:00 ({label}{part}) to {args.port}; read back and verified",
+          _delivered_line(window, st)])
     _print_status(st, "  ")
     if note:
         print(f"alm-sheet: note: {note}", file=sys.stderr)
     return 0
+
+
+def _delivered_line(levels, st):
+    """What the board will run of the plan: n * 3 min per hour, less its minimum on/off times."""
+    from ..board.actuation import compressor_seconds
+
+    planned = sum(levels) * 180
+    runs = int(compressor_seconds(levels, mode=st.output_mode).sum())
+    return (f"  the board runs {runs / 3600:.2f} h of full power of the {planned / 3600:.2f} h planned "
+            f"({st.output_mode} output, default compressor minimum on 3 / off 5 min)")
 
 
 def cmd_status(args):
