@@ -69,3 +69,46 @@ def test_actuation_command_and_status_over_the_pty(run_cli):
             st = board.status()
         assert st.output_mode == "pwm" and st.relay_engaged and not st.compressor_on
         assert "output: pwm; compressor off" in "\n".join(st.lines())
+
+
+class WarmingRoom:
+    """A room that warms 1 °F per board minute unless the compressor runs (then cools 2 °F/min)."""
+
+    def __init__(self, temp_f=80.0):
+        self.temp_f = temp_f
+        self.fractions = []
+
+    def advance(self, seconds, power_fraction):
+        self.fractions.append(power_fraction)
+        self.temp_f += seconds / 60.0 * (1.0 - 3.0 * (power_fraction or 0.0))
+
+    def read_f(self):
+        return self.temp_f
+
+
+def test_room_sensor_reported_and_hand_back_when_too_warm(run_cli):
+    """The virtual board reads its room through the hook; STATUS reports room_temp_f; past the
+    hand-back limit for a minute the AC goes back to its thermostat."""
+    from alm_sheet.board import BoardClient
+    from alm_sheet.board.sim import VirtualBoard
+
+    with VirtualBoard(code=4321) as vb:  # no room: no sensor
+        with BoardClient(vb.port) as board:
+            assert board.status().room_temp_f is None
+    room = WarmingRoom(80.0)
+    with VirtualBoard(code=4321, speed=60, room=room) as vb:  # one board minute per second
+        code, out, err = run_cli("board", "actuation", "relay", "--hand-back-f", "84",
+                                 "--port", vb.port, "--code", 4321)
+        assert code == 0, err
+        code, out, err = run_cli("push", "--levels", "0,0", "--port", vb.port, "--code", 4321)
+        assert code == 0, err
+        with BoardClient(vb.port) as board:
+            st = board.status()
+            assert st.room_temp_f is not None and 79 <= st.room_temp_f <= 86
+            assert "room: " in "\n".join(st.lines()) and "°F" in "\n".join(st.lines())
+        line = vb.wait_for("reason=room-too-warm", 20)
+        assert line is not None and "mode=default" in line
+        with BoardClient(vb.port) as board:
+            st = board.status()
+        assert st.default_reason == "room-too-warm" and st.room_temp_f > 84
+    assert 0.0 in room.fractions  # level 0: the board held the compressor off

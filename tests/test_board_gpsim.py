@@ -155,7 +155,7 @@ def test_pushed_schedule_lights_leds_bad_crc_ignored_and_hour_steps(tmp_path, co
     assert snaps[0] == {"A": 0, "B": 0, "D": 0, "E": 0}
     assert snaps[8] == {"A": 0, "B": 0x07, "D": 0, "E": 1}
     assert snaps[10] == snaps[8]
-    assert snaps[12] == {"A": 0, "B": 0xFF, "D": 0x0F, "E": 1}
+    assert snaps[12] == {"A": 0, "B": 0xFF, "D": 0x0F, "E": 1}  # 12 LEDs
     got = replies(tx)
     assert got[0] == (0, P.CMD_LOAD | P.REPLY_NAK, bytes([P.ERR_NO_CHALLENGE]))
     assert got[1][1:] == (P.CMD_CHALLENGE | P.REPLY_ACK, bytes([0, 1, 0, 1]))  # the predicted nonce
@@ -294,7 +294,7 @@ def test_watchdog_resets_a_hung_loop_into_the_fail_safe(tmp_path, hang_cod):
               (None, int(3.5 * CYCLES_PER_S)),      # 5
               pc.plain(P.CMD_STATUS, cycles=250_000)]
     snaps, tx = run_gpsim(tmp_path, hang_cod, steps)
-    assert snaps[3]["E"] == 1 and snaps[4] == {"A": 0x0F, "B": 0xFF, "D": 0xFF, "E": 1}
+    assert snaps[3]["E"] == 1 and snaps[4] == {"A": 0x2E, "B": 0xFF, "D": 0xFF, "E": 1}  # LED17..20 = RA1-3, RA5
     assert snaps[5] == {"A": 0, "B": 0, "D": 0, "E": 0}
     got = replies(tx)
     assert got[-1][1] == P.CMD_STATUS | P.REPLY_ACK

@@ -305,16 +305,23 @@ class BoardClient:
             raise InputError(f"unknown mode {mode!r}; use 'default' or 'optimized'", where="mode")
         self.authed(P.CMD_SET_MODE, bytes([value]))
 
-    def set_actuation(self, output_mode="relay", min_on_min=3, min_off_min=5):
+    def set_actuation(self, output_mode="relay", min_on_min=3, min_off_min=5, hand_back_f=None):
         """Output mode ("relay": single-stage compressor call; "pwm": 0-10 V for a variable-speed
-        unit) and the compressor's minimum on and off times, 1..15 min (kept in the board's EEPROM)."""
+        unit), the compressor's minimum on and off times, 1..15 min, and the room temperature
+        (°F, None = off) above which the board hands the AC back to its thermostat after a
+        minute. Kept in the board's EEPROM."""
         mode = {"relay": P.OUT_RELAY, "pwm": P.OUT_PWM}.get(output_mode)
         if mode is None:
             raise InputError(f"unknown output mode {output_mode!r}; use 'relay' or 'pwm'", where="output mode")
         for name, v in (("--min-on", min_on_min), ("--min-off", min_off_min)):
             if not 1 <= int(v) <= 15:
                 raise InputError(f"{v} min is outside 1..15", where=name)
-        self.authed(P.CMD_SET_ACTUATION, bytes([mode, int(min_on_min), int(min_off_min)]))
+        limit = 0
+        if hand_back_f is not None:
+            if not 50 <= float(hand_back_f) <= 120:
+                raise InputError(f"{hand_back_f} °F is outside 50..120", where="--hand-back-f")
+            limit = P.f_to_adc(hand_back_f)
+        self.authed(P.CMD_SET_ACTUATION, bytes([mode, int(min_on_min), int(min_off_min), limit >> 8, limit & 0xFF]))
 
     def set_link_timeout(self, minutes):
         minutes = int(minutes)

@@ -94,13 +94,27 @@ MODE_DEFAULT = 0
 MODE_OPTIMIZED = 1
 MODES = {MODE_DEFAULT: "default", MODE_OPTIMIZED: "optimized"}
 
-WHY = {0: "none", 1: "power-on", 2: "schedule-end", 3: "link-timeout", 4: "command", 5: "watchdog"}
+WHY = {0: "none", 1: "power-on", 2: "schedule-end", 3: "link-timeout", 4: "command", 5: "watchdog",
+       6: "room-too-warm"}
 
-STATUS_LEN = 28
+STATUS_LEN = 30
 AUTHENTICATED = {CMD_LOGIN, CMD_SET_CODE, CMD_LOAD, CMD_SET_LEVEL, CMD_SET_MODE, CMD_TIME, CMD_SET_TIMEOUT,
                  CMD_SET_ACTUATION}
 OUT_RELAY, OUT_PWM = 0, 1
 ON_S_PER_LEVEL = 180  # level n = n * 3 min of compressor time per hour
+NO_SENSOR_ADC = 20    # room readings below 0.1 V: no sensor on AN0
+
+
+def adc_to_f(adc: int) -> float:
+    """MCP9700 on AN0 (0.5 V at 0 °C, 10 mV/°C), 10-bit ADC of 5 V: °F = 32 + 1.8 · (V − 0.5) / 0.01."""
+    volts = adc * 5.0 / 1023.0
+    return 32.0 + 1.8 * (volts - 0.5) / 0.01
+
+
+def f_to_adc(temp_f: float) -> int:
+    """The ADC reading of an MCP9700 at ``temp_f`` °F (inverse of :func:`adc_to_f`)."""
+    volts = 0.5 + (float(temp_f) - 32.0) / 1.8 * 0.01
+    return max(0, min(1023, int(round(volts * 1023.0 / 5.0))))
 SEQUENCED = AUTHENTICATED | {CMD_PAIR}
 EPOCH = _dt.date(2000, 1, 1)  # TIME carries days since this date
 
@@ -258,6 +272,7 @@ class Status:
     output_mode: str      # "relay" (single-stage on/off) or "pwm" (0-10 V)
     on_s_this_hour: int   # compressor seconds so far this hour (full-power seconds in PWM mode)
     on_s_last_hour: int   # ... in the last full hour: what the board delivered
+    room_temp_f: object   # room sensor (°F, averaged), None without a sensor
 
     @classmethod
     def from_payload(cls, p: bytes) -> "Status":
@@ -295,6 +310,7 @@ class Status:
             output_mode="pwm" if p[23] & 4 else "relay",
             on_s_this_hour=(p[24] << 8) | p[25],
             on_s_last_hour=(p[26] << 8) | p[27],
+            room_temp_f=(round(adc_to_f((p[28] << 8) | p[29]), 1) if (p[28] << 8) | p[29] else None),
         )
 
     def leds(self) -> str:
@@ -317,6 +333,7 @@ class Status:
             f"output: {self.output_mode}; compressor {'on' if self.compressor_on else 'off'}; "
             f"{self.on_s_this_hour} s on this hour, {self.on_s_last_hour} s last hour "
             f"({100 * self.on_s_last_hour / 3600:.0f} % of full power)",
+            f"room: {'no sensor' if self.room_temp_f is None else f'{self.room_temp_f:.1f} °F'}",
             f"paired: {'yes' if self.paired else 'no'}; failed authentications: {self.auth_fails}"
             + (f", locked out for {self.lockout_s} s" if self.lockout_s else ""),
             f"link timeout: {self.timeout_min} min; link errors: {self.link_errors}; last error: {self.last_error}",

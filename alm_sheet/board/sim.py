@@ -68,9 +68,21 @@ class VirtualBoard:
             vb.lines  # state lines printed so far
     """
 
-    def __init__(self, code=None, speed=None, eeprom=None, key=None):
-        """``code`` (+ ``key``, default $ALM_SHEET_BOARD_KEY) pairs the board as a programmer would."""
+    def __init__(self, code=None, speed=None, eeprom=None, key=None, room=None):
+        """``code`` (+ ``key``, default $ALM_SHEET_BOARD_KEY) pairs the board as a programmer would.
+
+        ``room``: the room the AC cools, read by the board's sensor (None: no sensor). Any
+        object with ``advance(seconds, power_fraction)`` and ``read_f()``: every 50 ms of wall
+        time it is advanced by that many *board* seconds (× ``speed``) with the power the
+        board runs — 1.0/0.0 for the compressor called or not (relay output), level/20 (PWM
+        output), or None while the AC is on its own thermostat (relay released) — and
+        ``read_f()`` (°F, or None = no sensor) becomes the board's AN0 reading.
+        """
         self.args = board_args(code, speed, eeprom, key)
+        self.room = room
+        self.speed = float(speed or 1.0)
+        self._feeder = None
+        self._stop = threading.Event()
         self.proc = None
         self.port = None
         self.lines = []
@@ -78,8 +90,8 @@ class VirtualBoard:
         self._changed = threading.Condition()
 
     def start(self):
-        self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                     bufsize=1)
+        self.proc = subprocess.Popen(self.args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True, bufsize=1)
         first = self.proc.stdout.readline().strip()
         if not first.startswith("/dev/"):
             try:
@@ -95,7 +107,33 @@ class VirtualBoard:
         self.port = first
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
+        if self.room is not None:
+            self._feeder = threading.Thread(target=self._feed_room, daemon=True)
+            self._feeder.start()
         return self
+
+    def power_fraction(self):
+        """What the board runs now, from its last state line (see ``room`` above)."""
+        line = self.lines[-1] if self.lines else ""
+        fields = dict(f.split("=", 1) for f in line.split() if "=" in f)
+        if fields.get("relay") != "on":
+            return None
+        if fields.get("output") == "pwm":
+            return int(fields.get("level", 0)) / 20.0
+        return 1.0 if fields.get("compressor") == "on" else 0.0
+
+    def _feed_room(self):
+        last = time.monotonic()
+        while not self._stop.wait(0.05):
+            now = time.monotonic()
+            self.room.advance((now - last) * self.speed, self.power_fraction())
+            last = now
+            temp_f = self.room.read_f()
+            try:
+                self.proc.stdin.write("room none\n" if temp_f is None else f"room_f {float(temp_f):.2f}\n")
+                self.proc.stdin.flush()
+            except (BrokenPipeError, ValueError, OSError):
+                return
 
     def _read(self):
         for line in self.proc.stdout:
@@ -123,6 +161,9 @@ class VirtualBoard:
         self.proc.send_signal(signal.SIGUSR1)
 
     def stop(self):
+        self._stop.set()
+        if self._feeder:
+            self._feeder.join(2)
         if self.proc and self.proc.poll() is None:
             self.proc.terminate()
             try:
@@ -134,6 +175,11 @@ class VirtualBoard:
             self._reader.join(2)
         if self.proc and self.proc.stderr:
             self.proc.stderr.close()
+        if self.proc and self.proc.stdin:
+            try:
+                self.proc.stdin.close()
+            except OSError:
+                pass
 
     def __enter__(self):
         return self.start()

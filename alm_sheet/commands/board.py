@@ -273,7 +273,7 @@ def cmd_actuation(args):
     code = _code(args.code)
     with _client(args) as board:
         board.login(code)
-        board.set_actuation(args.output, args.min_on, args.min_off)
+        board.set_actuation(args.output, args.min_on, args.min_off, args.hand_back_f)
         st = board.status()
     emit([f"board on {args.port}: output {st.output_mode}, compressor minimum on {args.min_on} min, "
           f"off {args.min_off} min"])
@@ -344,6 +344,8 @@ def register(subparsers):
     q.add_argument("output", choices=["relay", "pwm"])
     q.add_argument("--min-on", type=int, default=3, help="minutes, 1..15 (default 3)")
     q.add_argument("--min-off", type=int, default=5, help="minutes, 1..15 (default 5)")
+    q.add_argument("--hand-back-f", type=float, help="room °F (sensor on AN0) above which the board hands the AC "
+                                                     "back to its thermostat, e.g. comfort max + 4 (default: off)")
     _link_options(q)
     q.set_defaults(func=cmd_actuation)
     q = sub.add_parser("pair", help="pair an erased board: set its activation code and pairing key (once)")

@@ -73,6 +73,9 @@ static uint16_t hour_on_s;       /* compressor seconds this hour */
 static uint16_t last_on_s;       /* ... in the last full hour */
 static uint8_t pwm_frac;         /* PWM mode: level-seconds not yet a whole full-power second */
 static uint8_t set_base;         /* EEPROM slot of the actuation settings */
+static uint16_t room_adc;        /* last room reading (0: no sensor) */
+static uint16_t room_limit;      /* hand the AC back above this reading (0: off) */
+static uint8_t room_hot_s;       /* seconds above it */
 
 /* mode and fail-safe */
 static uint8_t mode;
@@ -471,19 +474,24 @@ static void settings_load(void)
     }
     min_on_s = minutes_s(on);
     min_off_s = minutes_s(off);
+    room_limit = base == 0xFFu ? 0u : (uint16_t)(((uint16_t)hal_eeprom_read((uint8_t)(base + 4u)) << 8) |
+                                                  hal_eeprom_read((uint8_t)(base + 5u)));
 }
 
 static uint8_t cmd_set_actuation(void)
 {
     if (rx_buf[0] > OUT_PWM || rx_buf[1] == 0u || rx_buf[1] > BOARD_MAX_MIN_TIME || rx_buf[2] == 0u ||
-        rx_buf[2] > BOARD_MAX_MIN_TIME)
+        rx_buf[2] > BOARD_MAX_MIN_TIME || rx_buf[3] > 3u)
         return ERR_BAD_VALUE;
     EE_BEGIN(EE_SET_A, EE_SET_B, set_base, EE_SET_DATA);
     ee_data(rx_buf[0]);
     ee_data(rx_buf[1]);
     ee_data(rx_buf[2]);
+    ee_data(rx_buf[3]);
+    ee_data(rx_buf[4]);
     EE_FINISH();
     set_base = ee_slot;
+    room_limit = (uint16_t)(((uint16_t)rx_buf[3] << 8) | rx_buf[4]);
     out_mode = rx_buf[0];
     min_on_s = minutes_s(rx_buf[1]);
     min_off_s = minutes_s(rx_buf[2]);
@@ -526,7 +534,9 @@ uint8_t board_status_byte(uint8_t i)
     case ST_ON_S: return (uint8_t)(hour_on_s >> 8);
     case ST_ON_S + 1: return (uint8_t)(hour_on_s & 0xFFu);
     case ST_LAST_ON_S: return (uint8_t)(last_on_s >> 8);
-    default: return (uint8_t)(last_on_s & 0xFFu); /* ST_LAST_ON_S + 1 */
+    case ST_LAST_ON_S + 1: return (uint8_t)(last_on_s & 0xFFu);
+    case ST_ROOM_ADC: return (uint8_t)(room_adc >> 8);
+    default: return (uint8_t)(room_adc & 0xFFu); /* ST_ROOM_ADC + 1 */
     }
 }
 
@@ -566,6 +576,8 @@ void board_init(void)
     hour_on_s = 0;
     last_on_s = 0;
     pwm_frac = 0;
+    room_hot_s = 0;
+    room_adc = 0;
     settings_load();
     pairing_load();
     fails_load();
@@ -708,7 +720,7 @@ static uint8_t arg_len(uint8_t type)
     case CMD_SET_MODE: return 1;
     case CMD_TIME: return 5;
     case CMD_SET_TIMEOUT: return 1;
-    case CMD_SET_ACTUATION: return 3;
+    case CMD_SET_ACTUATION: return 5;
     default: return 0xFEu; /* not an authenticated command */
     }
 }
@@ -979,5 +991,15 @@ void board_tick_second(void)
     }
     if (idle_min >= timeout_min && mode == MODE_OPTIMIZED)
         go_default(WHY_LINK_TIMEOUT);
+    /* The room got too warm for the plan: the AC's own thermostat takes over again. */
+    room_adc = hal_room_adc();
+    if (room_adc < BOARD_NO_SENSOR_ADC)
+        room_adc = 0;
+    if (room_limit && room_adc >= room_limit && mode == MODE_OPTIMIZED) {
+        if (++room_hot_s >= BOARD_ROOM_HOT_S)
+            go_default(WHY_ROOM_HOT);
+    } else {
+        room_hot_s = 0;
+    }
     update_outputs();
 }

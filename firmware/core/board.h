@@ -69,6 +69,12 @@
 #define WHY_LINK_TIMEOUT 3u
 #define WHY_COMMAND 4u
 #define WHY_WATCHDOG 5u
+#define WHY_ROOM_HOT 6u     /* the room sensor passed the hand-back limit */
+
+/* Room sensor (MCP9700 on AN0: 500 mV at 0 degC, 10 mV/degC, 10-bit ADC of 5 V):
+ * readings below this many counts (0.1 V, -40 degC) mean no sensor (AN0 pulled down). */
+#define BOARD_NO_SENSOR_ADC 20u
+#define BOARD_ROOM_HOT_S 60u  /* seconds above the limit before the hand-back */
 
 /* EEPROM map: each record twice (slot A, slot B) as [seq][data][CRC-16 over seq+data];
  * a write goes to the slot not holding the newest valid copy, so a torn write leaves
@@ -86,7 +92,7 @@
 #define EE_SCHED_DATA (6u + BOARD_MAX_HOURS) /* start (hours since 2000-01-01) u32, its hour of day, count, levels */
 #define EE_SET_A 0xC0u
 #define EE_SET_B 0xC8u
-#define EE_SET_DATA 3u     /* output mode, minimum on, minimum off (minutes) */
+#define EE_SET_DATA 5u     /* output mode, minimum on, minimum off (minutes), room limit u16 (ADC) */
 
 /* Actuation: level n = n * 3 min of compressor time in the hour (relay mode), or a
  * 0-10 V signal n/20 (PWM mode, variable-speed units). */
@@ -97,7 +103,7 @@
 #define BOARD_MIN_OFF_MIN 5u
 #define BOARD_MAX_MIN_TIME 15u
 
-#define STATUS_LEN 28u
+#define STATUS_LEN 30u
 #define ST_PROTO 0
 #define ST_FW_MAJOR 1
 #define ST_FW_MINOR 2
@@ -123,6 +129,7 @@
 #define ST_ACT 23         /* bit0 compressor called, bit1 relay engaged (board holds the AC), bit2 PWM mode */
 #define ST_ON_S 24        /* 2 bytes: compressor seconds (full-power seconds in PWM mode) this hour so far */
 #define ST_LAST_ON_S 26   /* 2 bytes: the same for the last full hour: the energy delivered */
+#define ST_ROOM_ADC 28    /* 2 bytes: room sensor, averaged 10-bit ADC counts; 0 = no sensor */
 
 void board_init(void);                 /* power-on / reset */
 void board_rx_byte(uint8_t byte);      /* feed one received byte ... */

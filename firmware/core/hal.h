@@ -15,4 +15,7 @@ void hal_eeprom_write(uint8_t addr, uint8_t value);
 void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay, uint8_t compressor,
                  uint8_t pwm_level);
 
+/* Room sensor on AN0: the averaged 10-bit ADC reading (0..1023). */
+uint16_t hal_room_adc(void);
+
 #endif

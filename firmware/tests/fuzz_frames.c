@@ -29,6 +29,8 @@ static uint8_t eeprom[256];
 
 void hal_uart_send(uint8_t byte) { if (tx_len < sizeof tx) tx[tx_len++] = byte; }
 uint8_t hal_eeprom_read(uint8_t addr) { return eeprom[addr]; }
+static uint16_t room_adc_in;
+uint16_t hal_room_adc(void) { return room_adc_in; }
 void hal_eeprom_write(uint8_t addr, uint8_t value) { eeprom[addr] = value; }
 void hal_outputs(uint8_t b, uint8_t d, uint8_t a, uint8_t relay, uint8_t comp, uint8_t pwm)
 {

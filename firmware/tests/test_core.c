@@ -33,6 +33,8 @@ static jmp_buf power_cut;
 
 void hal_uart_send(uint8_t byte) { if (tx_len < sizeof tx) tx[tx_len++] = byte; }
 uint8_t hal_eeprom_read(uint8_t addr) { return eeprom[addr]; }
+static uint16_t room_adc_in;
+uint16_t hal_room_adc(void) { return room_adc_in; }
 void hal_eeprom_write(uint8_t addr, uint8_t value)
 {
     ee_writes++;
@@ -642,10 +644,46 @@ static void test_plan_that_starts_later(void)
 
 /* ---- actuation ---- */
 
+static uint16_t room_limit_in;
+
 static uint8_t set_act(uint8_t mode, uint8_t on_min, uint8_t off_min)
 {
-    uint8_t a[3] = {mode, on_min, off_min};
-    return auth(CMD_SET_ACTUATION, a, 3);
+    uint8_t a[5] = {mode, on_min, off_min, (uint8_t)(room_limit_in >> 8), (uint8_t)room_limit_in};
+    return auth(CMD_SET_ACTUATION, a, 5);
+}
+
+static void test_room_sensor_hands_back_when_too_warm(void)
+{
+    uint8_t sched[3] = {0, 6, 6}, opt = MODE_OPTIMIZED;
+    reset_board();
+    set_time(14, 0, 0);
+    room_adc_in = 5; /* AN0 pulled down: no sensor */
+    seconds(1);
+    status();
+    CHECK(ST(ST_ROOM_ADC) == 0 && ST(ST_ROOM_ADC + 1) == 0);
+    room_limit_in = 176; /* 0.86 V = 36 degC = 96.8 degF */
+    CHECK(set_act(OUT_RELAY, 3, 5) == (CMD_SET_ACTUATION | REPLY_ACK));
+    room_limit_in = 0;
+    auth(CMD_LOAD, sched, 3);
+    auth(CMD_SET_MODE, &opt, 1);
+    room_adc_in = 160; /* 0.78 V = 28 degC */
+    seconds(120);
+    status();
+    CHECK(ST(ST_MODE) == MODE_OPTIMIZED && ST(ST_ROOM_ADC + 1) == 160);
+    room_adc_in = 180;
+    seconds(59);
+    status();
+    CHECK(ST(ST_MODE) == MODE_OPTIMIZED);
+    seconds(1); /* a minute above the limit */
+    status();
+    CHECK(ST(ST_MODE) == MODE_DEFAULT && ST(ST_WHY) == WHY_ROOM_HOT && out_b == 0);
+    board_init(); /* the limit is kept in EEPROM */
+    set_time(14, 30, 0);
+    auth(CMD_SET_MODE, &opt, 1);
+    seconds(60);
+    status();
+    CHECK(ST(ST_WHY) == WHY_ROOM_HOT);
+    room_adc_in = 0;
 }
 
 /* Load ``levels`` from this hour (clock at hh:00:00), optimized, then run ``hours``;
@@ -809,6 +847,7 @@ int main(int argc, char **argv)
     test_level_becomes_compressor_time();
     test_compressor_protection_under_mode_changes();
     test_pwm_mode();
+    test_room_sensor_hands_back_when_too_warm();
     printf("%d checks, %d failed\n", checks, failures);
     return failures ? 1 : 0;
 }

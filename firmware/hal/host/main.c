@@ -8,7 +8,10 @@
  * Prints the slave device path as its first line, then one line per state
  * change. --speed X runs the board clock X times faster than real time (the
  * frame-gap timer stays real-time so frames still parse). SIGUSR1 resets the
- * board (like the reset pin: RAM lost, EEPROM kept); SIGINT/SIGTERM exit. */
+ * board (like the reset pin: RAM lost, EEPROM kept); SIGINT/SIGTERM exit.
+ *
+ * Room sensor: lines "room_f 78.5" on stdin set the reading of the MCP9700 on AN0
+ * (converted to ADC counts as the PIC would read them); "room none" = no sensor. */
 #include <errno.h>
 #include <fcntl.h>
 #include <poll.h>
@@ -80,6 +83,37 @@ void hal_eeprom_write(uint8_t addr, uint8_t value)
     }
 }
 
+static uint16_t room_adc_value; /* 0 = no sensor */
+
+uint16_t hal_room_adc(void)
+{
+    return room_adc_value;
+}
+
+/* "room_f F" / "room none" from stdin (alm_sheet.board.sim feeds its room model through it). */
+static void read_room_line(void)
+{
+    static char line[128];
+    static size_t len;
+    char c;
+    while (read(0, &c, 1) == 1) {
+        if (c != '\n') {
+            if (len + 1 < sizeof line)
+                line[len++] = c;
+            continue;
+        }
+        line[len] = '\0';
+        len = 0;
+        if (!strncmp(line, "room_f ", 7)) {
+            /* MCP9700: 0.5 V at 0 degC, 10 mV/degC; 10 bits of 5 V */
+            double v = 0.5 + (atof(line + 7) - 32.0) / 1.8 * 0.01, adc = v * 1023.0 / 5.0 + 0.5;
+            room_adc_value = (uint16_t)(adc < 0 ? 0 : adc > 1023 ? 1023 : adc);
+        } else if (!strcmp(line, "room none")) {
+            room_adc_value = 0;
+        }
+    }
+}
+
 void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay, uint8_t compressor,
                  uint8_t pwm_level)
 {
@@ -111,6 +145,8 @@ static const char *why_name(uint8_t w)
     case WHY_SCHEDULE_END: return "schedule-end";
     case WHY_LINK_TIMEOUT: return "link-timeout";
     case WHY_COMMAND: return "command";
+    case WHY_WATCHDOG: return "watchdog";
+    case WHY_ROOM_HOT: return "room-too-warm";
     default: return "?";
     }
 }
@@ -122,6 +158,7 @@ static void print_state(int force)
     static uint8_t last[STATUS_LEN];
     static int have_last;
     static const int keys[] = {ST_MODE, ST_WHY, ST_FLAGS, ST_HOUR, ST_INDEX, ST_HOURS_LEFT, ST_LEVEL, ST_OUTPUT, ST_ACT};
+    static const char *const act_mode[] = {"relay", "pwm"};
     char leds[BOARD_MAX_LEVEL + 1];
     size_t i;
     int changed = force || !have_last;
@@ -137,11 +174,11 @@ static void print_state(int force)
         leds[i] = i < board_st[ST_OUTPUT] ? '#' : '.';
     leds[BOARD_MAX_LEVEL] = '\0';
     printf("%02u:%02u:%02u mode=%s reason=%s hour=%u index=%u left=%u level=%u leds=%s relay=%s compressor=%s "
-           "paired=%s\n",
+           "output=%s paired=%s\n",
            board_st[ST_HOUR], board_st[ST_MINUTE], board_st[ST_SECOND], mode_name(board_st[ST_MODE]),
            why_name(board_st[ST_WHY]), board_st[ST_HOUR], board_st[ST_INDEX], board_st[ST_HOURS_LEFT],
            board_st[ST_OUTPUT], leds, (board_st[ST_ACT] & 2u) ? "on" : "off", (board_st[ST_ACT] & 1u) ? "on" : "off",
-           (board_st[ST_FLAGS] & 1u) ? "yes" : "no");
+           act_mode[(board_st[ST_ACT] >> 2) & 1u], (board_st[ST_FLAGS] & 1u) ? "yes" : "no");
     fflush(stdout);
 }
 
@@ -175,6 +212,7 @@ int main(int argc, char **argv)
     struct sigaction sa;
     double t0, next_tick;
     unsigned long seconds_done = 0;
+    int room_input = 1;
 
     for (i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--code") && i + 1 < argc) {
@@ -278,6 +316,7 @@ int main(int argc, char **argv)
     cfsetospeed(&tio, B9600);
     tcsetattr(slave_fd, TCSANOW, &tio);
 
+    fcntl(0, F_SETFL, fcntl(0, F_GETFL) | O_NONBLOCK);
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_usr1;
     sigaction(SIGUSR1, &sa, NULL);
@@ -294,16 +333,25 @@ int main(int argc, char **argv)
     t0 = now_s();
     next_tick = t0 + 0.01;
     while (!stop_requested) {
-        struct pollfd pfd;
+        struct pollfd pfd[2];
         double t = now_s();
         int wait_ms = (int)((next_tick - t) * 1000.0);
         unsigned long target;
         if (wait_ms < 0)
             wait_ms = 0;
-        pfd.fd = master_fd;
-        pfd.events = POLLIN;
-        pfd.revents = 0;
-        if (poll(&pfd, 1, wait_ms) > 0 && (pfd.revents & POLLIN)) {
+        pfd[0].fd = master_fd;
+        pfd[0].events = POLLIN;
+        pfd[0].revents = 0;
+        pfd[1].fd = room_input ? 0 : -1;
+        pfd[1].events = POLLIN;
+        pfd[1].revents = 0;
+        if (poll(pfd, 2, wait_ms) > 0 && (pfd[1].revents & (POLLIN | POLLHUP))) {
+            if (pfd[1].revents & POLLIN)
+                read_room_line();
+            else
+                room_input = 0; /* stdin closed */
+        }
+        if (pfd[0].revents & POLLIN) {
             uint8_t buf[256];
             ssize_t n = read(master_fd, buf, sizeof buf), k;
             for (k = 0; k < n; k++) {

@@ -2,7 +2,8 @@
  * Timer1 + CCP1 special event trigger for an exact 10 ms tick, counted by the
  * only interrupt; watchdog on, cleared once per main-loop pass.
  *
- * Pin map: LED1..8 = RB0..RB7, LED9..16 = RD0..RD7, LED17..20 = RA0..RA3,
+ * Pin map: LED1..8 = RB0..RB7, LED9..16 = RD0..RD7, LED17..20 = RA1, RA2, RA3, RA5,
+ * room sensor (MCP9700) = RA0/AN0,
  * hand-over relay = RE0 (high = the board holds the AC), compressor call = RE1,
  * 0-10 V PWM = RC1 (CCP2), TX = RC6, RX = RC7. */
 #include <stdint.h>
@@ -39,6 +40,16 @@ static volatile uint8_t rx_discard;
 /* 10 ms ticks counted by the interrupt, consumed by the main loop: a blocking
  * transmit or an EEPROM write no longer loses time. */
 static volatile uint8_t ticks_pending;
+
+/* Room sensor: one conversion per 10 ms tick, 64 averaged (0.64 s). */
+static uint16_t adc_sum;
+static uint8_t adc_n;
+static uint16_t adc_avg;
+
+uint16_t hal_room_adc(void)
+{
+    return adc_avg;
+}
 
 #define CLRWDT() __asm clrwdt __endasm
 
@@ -115,7 +126,8 @@ void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay, 
 {
     PORTB = leds_b;
     PORTD = leds_d;
-    PORTA = leds_a & 0x0Fu;
+    /* LED17..19 = RA1..RA3, LED20 = RA5: RA0 is the room sensor's AN0, RA4 is open-drain */
+    PORTA = (uint8_t)(((leds_a & 0x07u) << 1) | ((leds_a & 0x08u) << 2));
     PORTE = (uint8_t)((relay ? 0x01u : 0x00u) | (compressor ? 0x02u : 0x00u));
     /* CCP2 PWM on RC1 (19.5 kHz, 10 bits) -> RC filter -> x2 amplifier = 0..10 V */
     CCPR2L = pwm_duty[pwm_level <= BOARD_MAX_LEVEL ? pwm_level : BOARD_MAX_LEVEL];
@@ -125,13 +137,14 @@ static void hal_init(void)
 {
     INTCON = 0;            /* only the 10 ms tick interrupts (enabled in main) */
     OPTION_REG = 0x8F;     /* pull-ups off, prescaler 1:128 on the WDT: 2.3 s nominal, 0.9 s min */
-    ADCON1 = 0x06;         /* PORTA and PORTE digital */
+    ADCON1 = 0x8E;         /* AN0 analog (room sensor), the rest digital; result right-justified */
+    ADCON0 = 0x81;         /* Fosc/32 (1.6 us Tad at 20 MHz), channel AN0, ADC on */
     CMCON = 0x07;          /* comparators off */
     PORTA = 0;
     PORTB = 0;
     PORTD = 0;
     PORTE = 0;
-    TRISA = 0xF0;          /* RA0..RA3 LEDs */
+    TRISA = 0x11;          /* RA0 = AN0 input, RA1..RA3 and RA5 LEDs, RA4 unused */
     TRISB = 0x00;
     TRISD = 0x00;
     TRISE = 0x04;          /* RE0 hand-over relay, RE1 compressor call; PSP off */
@@ -189,6 +202,15 @@ void main(void)
             ticks_pending--;
             irq_on();
             board_tick_10ms();
+            if (!(ADCON0 & ADCON0_GO)) {
+                adc_sum += (uint16_t)(((uint16_t)ADRESH << 8) | ADRESL);
+                if (++adc_n >= 64u) {
+                    adc_avg = adc_sum >> 6;
+                    adc_sum = 0;
+                    adc_n = 0;
+                }
+                ADCON0 |= ADCON0_GO; /* the next one; the 10 ms since gave the hold capacitor its time */
+            }
             if (++ticks >= TICKS_PER_SECOND) {
                 ticks = 0;
                 board_tick_second();

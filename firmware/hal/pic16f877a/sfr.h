@@ -26,6 +26,8 @@ extern __sfr __at(0x0019) TXREG;
 extern __sfr __at(0x001A) RCREG;
 extern __sfr __at(0x001B) CCPR2L;
 extern __sfr __at(0x001D) CCP2CON;
+extern __sfr __at(0x001E) ADRESH;
+extern __sfr __at(0x001F) ADCON0;
 extern __sfr __at(0x0081) OPTION_REG;
 extern __sfr __at(0x0085) TRISA;
 extern __sfr __at(0x0086) TRISB;
@@ -37,6 +39,7 @@ extern __sfr __at(0x0092) PR2;
 extern __sfr __at(0x0098) TXSTA;
 extern __sfr __at(0x0099) SPBRG;
 extern __sfr __at(0x009C) CMCON;
+extern __sfr __at(0x009E) ADRESL;
 extern __sfr __at(0x009F) ADCON1;
 extern __sfr __at(0x010C) EEDATA;
 extern __sfr __at(0x010D) EEADR;
@@ -45,6 +48,7 @@ extern __sfr __at(0x018D) EECON2;
 
 /* bit masks */
 #define STATUS_TO 0x10
+#define ADCON0_GO 0x04
 #define INTCON_GIE 0x80
 #define INTCON_PEIE 0x40
 #define PIE1_CCP1IE 0x04
