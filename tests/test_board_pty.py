@@ -108,7 +108,9 @@ def test_fail_safe_after_link_timeout_with_accelerated_clock():
             board.push_schedule([12] * 24, start_hour=12, code=CODE, now=now)
         assert vb.wait_for("mode=optimized", 5) is not None
         line = vb.wait_for("reason=link-timeout", 10)
-        assert line is not None and "relay=off" in line and "leds=...................." in line
+        assert line is not None and "leds=...................." in line and "compressor=off" in line
+        # the relay hands back once the compressor has rested its 5 minutes since the take-over
+        assert vb.wait_for("reason=link-timeout", 10, also=["relay=off"]) is not None
         with BoardClient(vb.port) as board:
             st = board.status()
             assert st.mode == "default" and st.default_reason == "link-timeout"
@@ -124,7 +126,9 @@ def test_fail_safe_when_schedule_runs_out():
             board.push_schedule([3, 17], start_hour=6, code=CODE, now=dt.datetime(2024, 7, 1, 6, 59, 0))
         assert vb.wait_for("level=17", 10) is not None
         line = vb.wait_for("reason=schedule-end", 10)
-        assert line is not None and "relay=off" in line
+        assert line is not None
+        # after the compressor's minimum on or off time
+        assert vb.wait_for("reason=schedule-end", 10, also=["relay=off"]) is not None
 
 
 def test_reply_errors_are_clear(vboard, capsys):

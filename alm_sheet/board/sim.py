@@ -141,14 +141,15 @@ class VirtualBoard:
                 self.lines.append(line.rstrip("\n"))
                 self._changed.notify_all()
 
-    def wait_for(self, text, timeout=10.0):
-        """Wait until a printed line contains ``text``; return it (None on timeout)."""
+    def wait_for(self, text, timeout=10.0, also=()):
+        """Wait until a printed line contains ``text`` (and every string in ``also``); return it
+        (None on timeout)."""
         deadline = time.monotonic() + timeout
         with self._changed:
             seen = 0
             while True:
                 for line in self.lines[seen:]:
-                    if text in line:
+                    if text in line and all(t in line for t in also):
                         return line
                 seen = len(self.lines)
                 left = deadline - time.monotonic()
