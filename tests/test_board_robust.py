@@ -105,3 +105,23 @@ def test_a_48_hour_read_is_not_cut_off_by_a_short_timeout():
     board = BoardClient(PacedPort(levels), timeout=0.08, retries=0)
     assert board.read_schedule() == (7, levels)
     assert board.stats["timeouts"] == 0
+
+
+def test_pair_an_erased_board_once_then_only_its_code_and_key_work(run_cli):
+    """An erased board has no factory code: it takes PAIR once; afterwards a wrong key is refused."""
+    with VirtualBoard() as vb:  # erased EEPROM
+        code, out, err = run_cli("push", "--levels", "5", "--port", vb.port, "--code", 1234)
+        assert code == 5 and "not paired" in err
+        code, out, err = run_cli("board", "pair", 5555, "--port", vb.port)
+        assert code == 0, err
+        key = out.strip().splitlines()[-1]
+        assert len(key) == 32 and key != "00112233445566778899aabbccddeeff"
+        code, out, err = run_cli("push", "--levels", "5,6", "--port", vb.port, "--code", 5555, "--key", key)
+        assert code == 0, err
+        code, out, err = run_cli("board", "mode", "default", "--port", vb.port, "--code", 5555)  # env key: wrong
+        assert code == 6 and "wrong activation code or pairing key" in err
+        code, out, err = run_cli("board", "pair", 1111, "--port", vb.port)
+        assert code == 5 and "already paired" in err
+        with BoardClient(vb.port) as board:
+            st = board.status()
+        assert st.mode == "optimized" and st.auth_fails == 1 and st.paired
