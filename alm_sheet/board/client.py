@@ -32,9 +32,10 @@ DEFAULT_TIMEOUT_S = 0.3
 USB_LATENCY_S = 0.032  # USB serial adapters hold bytes up to 16 ms (FTDI latency timer), both ways
 DEFAULT_RETRIES = 4
 KEY_ENV = "ALM_SHEET_BOARD_KEY"  # the pairing key, 32 hex digits
-# An authenticated command may write EEPROM before it answers (~4 ms a byte; LOAD up to 60 bytes).
-EEPROM_S = {P.CMD_LOAD: 0.3, P.CMD_SET_CODE: 0.15, P.CMD_SET_LEVEL: 0.3, P.CMD_PAIR: 0.15}
-EEPROM_AUTH_S = 0.04  # the failure counter is written (and cleared) around every MAC check
+# An authenticated command may write EEPROM before it answers (4 ms a byte typical, 8 ms worst;
+# LOAD up to 62 bytes).
+EEPROM_S = {P.CMD_LOAD: 0.5, P.CMD_SET_CODE: 0.2, P.CMD_SET_LEVEL: 0.5, P.CMD_PAIR: 0.2, P.CMD_SET_ACTUATION: 0.1}
+EEPROM_AUTH_S = 0.07  # the failure counter (4 bytes) is written and cleared around every MAC check
 
 
 class BoardError(AlmSheetError):
