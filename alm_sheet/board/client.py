@@ -374,7 +374,7 @@ class BoardClient:
             except NoReplyError as exc:
                 last = exc
             except NakError as exc:
-                if exc.reason != P.ERR_NO_CHALLENGE:
+                if exc.reason not in (P.ERR_NO_CHALLENGE, P.ERR_NO_CLOCK):  # else: a reset mid-push
                     raise
                 last = exc
             except VerifyError as exc:

@@ -63,6 +63,7 @@ ERR_LOCKED_OUT = 0x07
 ERR_STALE_SEQ = 0x08
 ERR_NOT_PAIRED = 0x09
 ERR_PAIRED = 0x0A
+ERR_NO_CLOCK = 0x0B
 ERR_CRC = 0x10
 ERR_FRAME_TIMEOUT = 0x11
 ERR_TOO_LONG = 0x12
@@ -82,6 +83,7 @@ REASONS = {
     ERR_STALE_SEQ: "stale sequence number (replayed frame)",
     ERR_NOT_PAIRED: "the board is not paired (alm-sheet board pair)",
     ERR_PAIRED: "the board is already paired (erase its EEPROM with a programmer to pair again)",
+    ERR_NO_CLOCK: "the board clock is not set (reset?)",
     ERR_CRC: "CRC error",
     ERR_FRAME_TIMEOUT: "truncated frame",
     ERR_TOO_LONG: "frame too long",

@@ -631,6 +631,8 @@ static uint8_t cmd_load(void)
     uint8_t i, count;
     if (rx_len < 2u || rx_len > 1u + BOARD_MAX_HOURS)
         return ERR_BAD_LENGTH;
+    if (!clock_set)
+        return ERR_NO_CLOCK; /* "hours from now" means nothing yet: the PC syncs the clock and retries */
     count = (uint8_t)(rx_len - 1u);
     if (rx_buf[0] > 23u)
         return ERR_BAD_VALUE;
@@ -653,7 +655,7 @@ static uint8_t cmd_set_level(void)
     if (rx_buf[0] > BOARD_MAX_LEVEL)
         return ERR_BAD_VALUE;
     if (!clock_set)
-        return ERR_NO_SCHEDULE;
+        return ERR_NO_CLOCK;
     if (hours_left() == 0u || waiting())
         sched_save(now_hour, clock_h, 1, 0);
     else
@@ -671,6 +673,8 @@ static uint8_t cmd_set_mode(void)
     }
     if (rx_buf[0] != MODE_OPTIMIZED)
         return ERR_BAD_VALUE;
+    if (!clock_set)
+        return ERR_NO_CLOCK;
     if (hours_left() == 0u)
         return ERR_NO_SCHEDULE;
     mode = MODE_OPTIMIZED;

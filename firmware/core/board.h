@@ -51,6 +51,7 @@
 #define ERR_STALE_SEQ 0x08u
 #define ERR_NOT_PAIRED 0x09u
 #define ERR_PAIRED 0x0Au
+#define ERR_NO_CLOCK 0x0Bu   /* LOAD, SET_LEVEL, SET_MODE 1 before a TIME (after a reset) */
 /* Link errors: never sent in a NAK (the frame cannot be trusted), only counted. */
 #define ERR_CRC 0x10u
 #define ERR_FRAME_TIMEOUT 0x11u

@@ -352,7 +352,8 @@ static void test_schedule_survives_a_reset(void)
     CHECK(tx[6] == 10 && tx[7] == 3 && tx[8] == 7 && tx[10] == 9);
     status();
     CHECK(ST(ST_MODE) == MODE_DEFAULT && ST(ST_WHY) == WHY_POWER_ON && !(ST(ST_FLAGS) & 32u));
-    CHECK(auth(CMD_SET_MODE, &opt, 1) == (CMD_SET_MODE | REPLY_NAK) && nak_reason() == ERR_NO_SCHEDULE);
+    CHECK(auth(CMD_SET_MODE, &opt, 1) == (CMD_SET_MODE | REPLY_NAK) && nak_reason() == ERR_NO_CLOCK);
+    CHECK(auth(CMD_LOAD, sched, 4) == (CMD_LOAD | REPLY_NAK) && nak_reason() == ERR_NO_CLOCK);
     set_time(11, 15, 0); /* the date places it: second hour */
     CHECK(auth(CMD_SET_MODE, &opt, 1) == (CMD_SET_MODE | REPLY_ACK));
     status();
@@ -565,6 +566,7 @@ static void test_torn_writes_boot_old_or_new(void)
         for (k = 0; k <= total; k++) {
             memcpy(eeprom, image, sizeof image);
             board_init();
+            set_time(0, 0, 0);
             challenge();
             n = auth_frame(buf, CMD_LOAD, sched_new, 4, CODE, KEY);
             ee_budget = k;
