@@ -83,6 +83,7 @@ class VirtualBoard:
         self.speed = float(speed or 1.0)
         self._feeder = None
         self._stop = threading.Event()
+        self._fed = threading.Event()
         self.proc = None
         self.port = None
         self.lines = []
@@ -110,6 +111,7 @@ class VirtualBoard:
         if self.room is not None:
             self._feeder = threading.Thread(target=self._feed_room, daemon=True)
             self._feeder.start()
+            self._fed.wait(5)  # the sensor has a reading before any client asks
         return self
 
     def power_fraction(self):
@@ -124,15 +126,23 @@ class VirtualBoard:
 
     def _feed_room(self):
         last = time.monotonic()
-        while not self._stop.wait(0.05):
+        self.feed_error = None
+        first = True
+        while first or not self._stop.wait(0.05):
             now = time.monotonic()
-            self.room.advance((now - last) * self.speed, self.power_fraction())
+            if not first:
+                self.room.advance((now - last) * self.speed, self.power_fraction())
             last = now
             temp_f = self.room.read_f()
             try:
                 self.proc.stdin.write("room none\n" if temp_f is None else f"room_f {float(temp_f):.2f}\n")
                 self.proc.stdin.flush()
-            except (BrokenPipeError, ValueError, OSError):
+                if first:
+                    time.sleep(0.05)  # a board second (or more) to read it
+                    self._fed.set()
+                    first = False
+            except (BrokenPipeError, ValueError, OSError) as exc:
+                self.feed_error = exc
                 return
 
     def _read(self):
