@@ -71,7 +71,7 @@ class Pc:
         return [self.plain(P.CMD_CHALLENGE), (P.encode_frame(self.seq, kind, bytes(args) + tag), cycles)]
 
 
-def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None):
+def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None, extra=()):
     """steps: list of (frame bytes or None, cycles to run after it). Returns
     (port snapshots after each step, bytes the firmware wrote to TXREG).
     ``rx_edges`` [(cycle, level)]: drive RC7 from this bit-banged waveform instead of
@@ -96,6 +96,7 @@ def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None):
         lines += ["stimulus asynchronous_stimulus", "initial_state 1", "start_cycle 0", "{"]
         lines.append(",\n".join(f"{c}, {v}" for c, v in rx_edges))
         lines += ["}", "name rxwave", "end", "attach pic_rx portc7 rxwave"]
+    lines += list(extra)
     image = P.eeprom_image(CODE, KEY) if eeprom is None else eeprom
     lines += [f"p16f877a.eeData[{i}] = {b}" for i, b in enumerate(image)]
     lines += [f"log on {log.resolve()}", "log w _TXREG"]
@@ -300,3 +301,34 @@ def test_watchdog_resets_a_hung_loop_into_the_fail_safe(tmp_path, hang_cod):
     assert got[-1][1] == P.CMD_STATUS | P.REPLY_ACK
     st = P.Status.from_payload(got[-1][2])
     assert st.mode == "default" and st.default_reason == "watchdog" and st.count == 1  # plan kept
+
+
+def test_room_sensor_on_an0_is_averaged_and_reported(tmp_path, cod):
+    """0.78 V on AN0 (an MCP9700 at 28 °C = 82.4 °F): STATUS reports ~160 ADC counts."""
+    extra = ["module load pullup VS", "VS.resistance = 100", "VS.voltage = 0.78", "node an0",
+             "attach an0 porta0 VS.pin"]
+    pc = Pc()
+    _, tx = run_gpsim(tmp_path, cod, [(None, int(1.5 * CYCLES_PER_S)), pc.plain(P.CMD_STATUS, cycles=300_000)],
+                      extra=extra)
+    st = P.Status.from_payload(replies(tx)[-1][2])
+    assert st.room_temp_f == pytest.approx(82.4, abs=3.0)  # gpsim loads the 100-ohm source a little (80.1)
+    _, tx = run_gpsim(tmp_path, cod, [(None, int(1.5 * CYCLES_PER_S)), pc.plain(P.CMD_STATUS, cycles=300_000)])
+    assert P.Status.from_payload(replies(tx)[-1][2]).room_temp_f is None  # nothing on AN0
+
+
+def test_compressor_pin_follows_the_level_with_minimum_off_time(tmp_path, cod):
+    """Relay mode with 1-min minimums: after the take-over RE1 (compressor call) stays low for
+    the minimum off time, then goes high; PWM mode sets CCP2's duty for the level."""
+    pc = Pc()
+    steps = pc.auth(P.CMD_SET_ACTUATION, bytes([P.OUT_RELAY, 1, 1, 0, 0]))
+    steps += pc.auth(P.CMD_TIME, bytes([DAY >> 8, DAY & 0xFF, 12, 0, 0]))
+    steps += pc.auth(P.CMD_LOAD, bytes([0, 12]))
+    steps += pc.auth(P.CMD_SET_MODE, bytes([1]))                # 6, 7: relay engaged, compressor off
+    steps += [(None, int(55 * CYCLES_PER_S)),                   # 8: still resting
+              (None, int(8 * CYCLES_PER_S))]                    # 9: called
+    steps += pc.auth(P.CMD_SET_ACTUATION, bytes([P.OUT_PWM, 1, 1, 0, 0]))
+    steps += [(None, int(1.5 * CYCLES_PER_S))]                  # 12: PWM: the relay output hands over
+    snaps, tx = run_gpsim(tmp_path, cod, steps, watch=["_CCPR2L"])
+    assert snaps[7]["E"] == 1 and snaps[8]["E"] == 1
+    assert snaps[9]["E"] == 3  # RE0 relay + RE1 compressor
+    assert [v for _, name, v in run_gpsim.writes if name == "_CCPR2L"][-1] == 153  # level 12 of 20 -> 60 %
