@@ -63,7 +63,8 @@ def test_push_refuses_a_workbook_that_was_not_optimized(tmp_path, vboard, capsys
 def test_wrong_code_is_refused_and_reported(vboard, capsys):
     rc, out, err = run_cli(capsys, "push", "--levels", "5,6,7", "--port", vboard.port, "--code", 1111)
     assert rc == WrongCodeError.exit_code
-    assert err.strip() == f"alm-sheet: error: board on {vboard.port} refused login: wrong activation code"
+    assert err.strip() == (f"alm-sheet: error: board on {vboard.port} refused login: "
+                           "wrong activation code or pairing key")
     rc, out, err = run_cli(capsys, "board", "mode", "optimized", "--port", vboard.port, "--code", 1111)
     assert rc != 0
     rc, out, err = run_cli(capsys, "board", "status", "--port", vboard.port)
@@ -107,11 +108,13 @@ def test_fail_safe_after_link_timeout_with_accelerated_clock():
             board.push_schedule([12] * 24, start_hour=12, code=CODE, now=now)
         assert vb.wait_for("mode=optimized", 5) is not None
         line = vb.wait_for("reason=link-timeout", 10)
-        assert line is not None and "relay=off" in line and "leds=...................." in line
+        assert line is not None and "leds=...................." in line and "compressor=off" in line
+        # the relay hands back once the compressor has rested its 5 minutes since the take-over
+        assert vb.wait_for("reason=link-timeout", 10, also=["relay=off"]) is not None
         with BoardClient(vb.port) as board:
             st = board.status()
             assert st.mode == "default" and st.default_reason == "link-timeout"
-            assert not st.logged_in
+            assert st.paired  # no session to lose: the next push needs no new pairing
             assert board.read_schedule() == (12, [12] * 24)  # last good schedule kept
 
 
@@ -123,7 +126,9 @@ def test_fail_safe_when_schedule_runs_out():
             board.push_schedule([3, 17], start_hour=6, code=CODE, now=dt.datetime(2024, 7, 1, 6, 59, 0))
         assert vb.wait_for("level=17", 10) is not None
         line = vb.wait_for("reason=schedule-end", 10)
-        assert line is not None and "relay=off" in line
+        assert line is not None
+        # after the compressor's minimum on or off time
+        assert vb.wait_for("reason=schedule-end", 10, also=["relay=off"]) is not None
 
 
 def test_reply_errors_are_clear(vboard, capsys):
@@ -149,13 +154,14 @@ def test_board_sim_command_prints_device_first(tmp_path):
     try:
         port = proc.stdout.readline().strip()
         assert port.startswith("/dev/pts/")
-        assert "mode=default reason=power-on" in proc.stdout.readline()
+        first = proc.stdout.readline()
+        assert "mode=default reason=power-on" in first and "paired=yes" in first
         with BoardClient(port) as board:
             board.login(77)
-            board.set_level(6)
-        later = [proc.stdout.readline() for _ in range(2)]  # login, then level 6
-        assert "login=yes" in later[0]
-        assert "mode=optimized" in later[1] and "level=6 leds=######.............. relay=on" in later[1]
+            board.set_level(6)  # syncs the clock first, then level 6
+        later = [proc.stdout.readline() for _ in range(3)]  # login (last SEQ), clock, level 6
+        assert f"hour={dt.datetime.now().hour} " in later[1] and "mode=default" in later[1]
+        assert "mode=optimized" in later[2] and "level=6 leds=######.............. relay=on" in later[2]
     finally:
         proc.terminate()
         proc.wait(5)

@@ -7,6 +7,7 @@ sequence number, so the board answers a retry without applying it twice).
 
 import datetime as _dt
 import errno
+import os
 import random
 import time
 
@@ -23,10 +24,18 @@ except ImportError:  # Windows
     _TTY_ERRORS = (OSError,)
 
 BAUDRATE = 9600
-# Reply deadline per try: the board's frame-gap timer is 50 ms, so waiting
-# longer than that before a retry guarantees the board's parser is idle again.
+# Reply deadline per try = the wire time of the request and of the longest reply to it
+# + USB_LATENCY_S + the timeout. The board's frame-gap timer is 50 ms, so a timeout above
+# that guarantees the board's parser is idle again before a retry; the wire time keeps a
+# 57-byte READ reply (59 ms) from timing out on a short --timeout.
 DEFAULT_TIMEOUT_S = 0.3
+USB_LATENCY_S = 0.032  # USB serial adapters hold bytes up to 16 ms (FTDI latency timer), both ways
 DEFAULT_RETRIES = 4
+KEY_ENV = "ALM_SHEET_BOARD_KEY"  # the pairing key, 32 hex digits
+# An authenticated command may write EEPROM before it answers (4 ms a byte typical, 8 ms worst;
+# LOAD up to 62 bytes).
+EEPROM_S = {P.CMD_LOAD: 0.5, P.CMD_SET_CODE: 0.2, P.CMD_SET_LEVEL: 0.5, P.CMD_PAIR: 0.2, P.CMD_SET_ACTUATION: 0.1}
+EEPROM_AUTH_S = 0.07  # the failure counter (4 bytes) is written and cleared around every MAC check
 
 
 class BoardError(AlmSheetError):
@@ -56,7 +65,7 @@ class NakError(BoardError):
 
 
 class WrongCodeError(NakError):
-    """Login with a wrong activation code."""
+    """The board refused the MAC: wrong activation code or pairing key."""
 
     exit_code = 6
 
@@ -94,7 +103,10 @@ class BoardClient:
     to inject faults). ``stats`` counts frames, retries and bad replies.
     """
 
-    def __init__(self, port, timeout=DEFAULT_TIMEOUT_S, retries=DEFAULT_RETRIES):
+    def __init__(self, port, timeout=DEFAULT_TIMEOUT_S, retries=DEFAULT_RETRIES, key=None):
+        self.key = None if key is None and not os.environ.get(KEY_ENV) else parse_key(
+            key if key is not None else os.environ[KEY_ENV], "--key" if key is not None else f"${KEY_ENV}")
+        self.code = None
         self.timeout = float(timeout)
         self.retries = int(retries)
         if not (self.timeout > 0 and self.retries >= 0):  # also refuses NaN
@@ -145,15 +157,19 @@ class BoardClient:
                 if frame.seq == seq and frame.kind in want:
                     return frame
 
-    def transact(self, command, payload=b"", _resynced=False):
+    def transact(self, command, payload=b"", _resynced=False, nonce=None):
         """Send one command and return the ACK payload; raise NakError on a NAK.
 
-        Sequenced commands get a new sequence number; retries reuse it.
+        Sequenced commands get a new sequence number; retries reuse it. With ``nonce``
+        (authenticated commands) ``payload`` is the arguments and the MAC is appended.
         """
         if command in P.SEQUENCED:
             if not self._synced:
                 self._sync_seq()
             self.seq = (self.seq + 1) & 0xFF
+        args = payload
+        if nonce is not None:
+            payload = bytes(args) + P.mac(self.key, nonce, self.code, command, self.seq, args)
         frame = P.encode_frame(self.seq, command, payload)
         seq = self.seq
         for attempt in range(self.retries + 1):
@@ -168,7 +184,9 @@ class BoardClient:
                 # A pty whose other end closed raises termios.error (EIO) on flush.
                 raise PortError(f"lost the port {self.url}: {exc}") from None
             self.stats["frames"] += 1
-            reply = self._wait_reply(seq, command, time.monotonic() + self.timeout)
+            wire = P.wire_seconds(len(frame) + P.MAX_REPLY.get(command, P.SHORT_REPLY), BAUDRATE)
+            wire += EEPROM_S.get(command, 0.0) + (EEPROM_AUTH_S if nonce is not None else 0.0)
+            reply = self._wait_reply(seq, command, time.monotonic() + wire + USB_LATENCY_S + self.timeout)
             if reply is None:
                 self.stats["timeouts"] += 1
                 continue
@@ -179,8 +197,8 @@ class BoardClient:
                     # Another PC session used newer numbers: continue after the board's last one.
                     self.stats["resyncs"] += 1
                     self._sync_seq()
-                    return self.transact(command, payload, _resynced=True)
-                if reason == P.ERR_WRONG_CODE:
+                    return self.transact(command, args, _resynced=True, nonce=nonce)
+                if reason == P.ERR_AUTH:
                     raise WrongCodeError(command, reason, self.url)
                 raise NakError(command, reason, self.url)
             return reply.payload
@@ -204,25 +222,68 @@ class BoardClient:
         except ValueError as exc:
             raise BoardError(f"board on {self.url}: {exc} (firmware too old?)") from None
 
+    def authed(self, command, args=b"", args_for_nonce=None):
+        """One authenticated command: CHALLENGE for the board's nonce, then the command with
+        its MAC (code and key never cross the wire). A board reset in between (its nonce is
+        gone) gets one fresh challenge."""
+        if self.key is None:
+            raise BoardError(f"no pairing key for the board on {self.url}: give --key or set ${KEY_ENV} "
+                             "(32 hex digits, from 'alm-sheet board pair')")
+        if self.code is None:
+            raise BoardError("no activation code given (login first)")
+        for again in (False, True):
+            nonce = self.transact(P.CMD_CHALLENGE)
+            if len(nonce) != 4:
+                raise BoardError(f"board on {self.url}: malformed challenge ({len(nonce)} bytes; firmware too old?)")
+            try:
+                return self.transact(command, args_for_nonce(nonce) if args_for_nonce else args, nonce=nonce)
+            except NakError as exc:
+                if exc.reason != P.ERR_NO_CHALLENGE or again:
+                    raise
+
     def login(self, code):
-        code = _check_code(code)
-        self.transact(P.CMD_LOGIN, bytes([code >> 8, code & 0xFF]))
+        """Check ``code`` (with the pairing key) on the board: an authenticated no-op."""
+        self.code = _check_code(code)
+        self.authed(P.CMD_LOGIN)
 
     def logout(self):
-        self.transact(P.CMD_LOGOUT)
+        """Forget the code (there is no session on the board: every command carries its MAC)."""
+        self.code = None
+
+    def pair(self, code, key):
+        """Pair an unpaired (erased) board: code and key, sent once, in clear, at installation."""
+        code, key = _check_code(code), parse_key(key, "--key")
+        self.transact(P.CMD_PAIR, bytes([code >> 8, code & 0xFF]) + key)
+        self.code, self.key = code, key
 
     def set_code(self, new_code):
+        """Change the activation code; it travels XOR-ed with E_K(nonce | "CODE")."""
         new_code = _check_code(new_code)
-        self.transact(P.CMD_SET_CODE, bytes([new_code >> 8, new_code & 0xFF]))
+        self.authed(P.CMD_SET_CODE, args_for_nonce=lambda nonce: bytes(
+            a ^ b for a, b in zip([new_code >> 8, new_code & 0xFF], P.code_pad(self.key, nonce))))
+        self.code = new_code
 
     def sync_time(self, when=None):
+        """Set the board clock to ``when`` (default: now, taken as the frame is built). Returns it."""
         when = when or _dt.datetime.now()
-        self.transact(P.CMD_TIME, bytes([when.hour, when.minute, when.second]))
+        day = (when.date() - P.EPOCH).days
+        if not 0 <= day <= 0xFFFF:
+            raise InputError(f"date {when:%Y-%m-%d} is outside what the board counts (2000..2179)")
+        self.authed(P.CMD_TIME, bytes([day >> 8, day & 0xFF, when.hour, when.minute, when.second]))
+        self._board_hour = when.hour
+        return when
 
-    def load_schedule(self, levels, start_hour):
+    def load_schedule(self, levels, start_hour, board_hour=None):
+        """Load ``levels`` to begin at the next ``start_hour``:00 (now, if it is the board's
+        current hour ``board_hour``; default: the hour of the last sync_time, else STATUS)."""
         levels = check_levels(levels)
         start_hour = _check_hour(start_hour)
-        self.transact(P.CMD_LOAD, bytes([start_hour]) + bytes(levels))
+        if board_hour is None:
+            board_hour = getattr(self, "_board_hour", None)
+        if board_hour is None:
+            board_hour = self.status().hour
+        wait = (start_hour - board_hour) % 24
+        self.authed(P.CMD_LOAD, bytes([wait]) + bytes(levels))
 
     def read_schedule(self):
         """Return ``(start_hour, levels)`` as stored on the board."""
@@ -235,54 +296,77 @@ class BoardClient:
         level = int(level)
         if not 0 <= level <= P.MAX_LEVEL:
             raise InputError(f"level {level} is outside 0..{P.MAX_LEVEL}", where="--level")
-        self.transact(P.CMD_SET_LEVEL, bytes([level]))
+        if getattr(self, "_board_hour", None) is None:
+            self.sync_time()  # the level is for "this hour": the board must know the date
+        self.authed(P.CMD_SET_LEVEL, bytes([level]))
 
     def set_mode(self, mode):
         value = {"default": P.MODE_DEFAULT, "optimized": P.MODE_OPTIMIZED}.get(mode)
         if value is None:
             raise InputError(f"unknown mode {mode!r}; use 'default' or 'optimized'", where="mode")
-        self.transact(P.CMD_SET_MODE, bytes([value]))
+        self.authed(P.CMD_SET_MODE, bytes([value]))
+
+    def set_actuation(self, output_mode="relay", min_on_min=3, min_off_min=5, hand_back_f=None):
+        """Output mode ("relay": single-stage compressor call; "pwm": 0-10 V for a variable-speed
+        unit), the compressor's minimum on and off times, 1..15 min, and the room temperature
+        (°F, None = off) above which the board hands the AC back to its thermostat after a
+        minute. Kept in the board's EEPROM."""
+        mode = {"relay": P.OUT_RELAY, "pwm": P.OUT_PWM}.get(output_mode)
+        if mode is None:
+            raise InputError(f"unknown output mode {output_mode!r}; use 'relay' or 'pwm'", where="output mode")
+        for name, v in (("--min-on", min_on_min), ("--min-off", min_off_min)):
+            if not 1 <= int(v) <= 15:
+                raise InputError(f"{v} min is outside 1..15", where=name)
+        limit = 0
+        if hand_back_f is not None:
+            if not 50 <= float(hand_back_f) <= 120:
+                raise InputError(f"{hand_back_f} °F is outside 50..120", where="--hand-back-f")
+            limit = P.f_to_adc(hand_back_f)
+        self.authed(P.CMD_SET_ACTUATION, bytes([mode, int(min_on_min), int(min_off_min), limit >> 8, limit & 0xFF]))
 
     def set_link_timeout(self, minutes):
         minutes = int(minutes)
         if not 1 <= minutes <= 255:
             raise InputError(f"link timeout {minutes} min is outside 1..255", where="--timeout-min")
-        self.transact(P.CMD_SET_TIMEOUT, bytes([minutes]))
+        self.authed(P.CMD_SET_TIMEOUT, bytes([minutes]))
 
-    def read_room(self, code=1234, now=None) -> P.Status:
-        """Log in, sync the clock to ``now`` and read the status: its ``room_temp_f`` is the
-        sensor's reading at that time (None when the board reports no room temperature). The
-        clock sync makes a simulated board (``board-sim --room``) advance its room to ``now``."""
-        self.login(code)
-        self.sync_time(now or _dt.datetime.now())
-        return self.status()
+    def push_schedule(self, levels, start_hour=None, code=1234, now=None, activate=True, attempts=3,
+                      planned_at=None):
+        """Log in, sync the clock, load ``levels`` to begin at the next ``start_hour``:00,
+        read them back, compare, and (``activate``) switch to optimized mode. Returns the
+        final Status.
 
-    def push_schedule(self, levels, start_hour=None, code=1234, now=None, activate=True, attempts=3):
-        """Log in, sync the clock, load ``levels`` from ``start_hour``, read them back,
-        compare, and (``activate``) switch to optimized mode. Returns the final Status.
-
-        A whole attempt is repeated when the board stops answering or forgets the
-        login (it was reset); a wrong code or a refused value is not retried.
+        ``now`` sets the board clock (default: the wall clock when the TIME frame is sent,
+        so reading a workbook first does not leave the board behind). ``planned_at`` is
+        when the plan's window was chosen (default: the sync time): should the hour turn
+        in between, the hours already past are dropped instead of waiting a day.
+        A whole attempt is repeated when the board stops answering or was reset
+        mid-push; a wrong code or a refused value is not retried.
         """
         levels = check_levels(levels)
-        now = now or _dt.datetime.now()
-        start_hour = now.hour if start_hour is None else _check_hour(start_hour)
         last = None
         for _ in range(attempts):
             try:
                 self.login(code)
-                self.sync_time(now)
-                self.load_schedule(levels, start_hour)
+                when = self.sync_time(now)
+                plan_t = (planned_at or when).replace(minute=0, second=0, microsecond=0)
+                first = plan_t.hour if start_hour is None else _check_hour(start_hour)
+                start_dt = plan_t + _dt.timedelta(hours=(first - plan_t.hour) % 24)
+                late_h = int((when.replace(minute=0, second=0, microsecond=0) - start_dt).total_seconds() // 3600)
+                sent = levels
+                if late_h > 0:  # the hour turned since the window was chosen
+                    sent, first = check_levels(levels[late_h:]), when.hour
+                self.load_schedule(sent, first, board_hour=when.hour)
                 got_start, got = self.read_schedule()
-                if got_start != start_hour or got != levels:
+                if got_start != first or got != sent:
                     raise VerifyError(
                         f"schedule read back from {self.url} differs from the one sent "
-                        f"(sent {len(levels)} h from {start_hour:02d}:00, got {len(got)} h from {got_start:02d}:00)"
+                        f"(sent {len(sent)} h from {first:02d}:00, got {len(got)} h from {got_start:02d}:00)"
                     )
                 if activate:
                     self.set_mode("optimized")
                 st = self.status()
-                if st.count != len(levels) or (activate and st.mode != "optimized"):
+                if st.count != len(sent) or (activate and st.mode != "optimized"):
                     # The board was reset after the read-back: it has lost the plan.
                     last = BoardError(f"board on {self.url} was reset during the push (no schedule now)")
                     continue
@@ -290,7 +374,7 @@ class BoardClient:
             except NoReplyError as exc:
                 last = exc
             except NakError as exc:
-                if exc.reason != P.ERR_NOT_LOGGED_IN:
+                if exc.reason not in (P.ERR_NO_CHALLENGE, P.ERR_NO_CLOCK):  # else: a reset mid-push
                     raise
                 last = exc
             except VerifyError as exc:
@@ -309,6 +393,19 @@ def check_levels(levels):
         if not 0 <= v <= P.MAX_LEVEL:
             raise InputError(f"level {v} at hour {i} is outside 0..{P.MAX_LEVEL}")
     return levels
+
+
+def parse_key(text, where="--key"):
+    """The 128-bit pairing key from 32 hex digits (or 16 bytes)."""
+    if isinstance(text, (bytes, bytearray)) and len(text) == P.KEY_LEN:
+        return bytes(text)
+    try:
+        key = bytes.fromhex(str(text).strip())
+    except ValueError:
+        key = b""
+    if len(key) != P.KEY_LEN:
+        raise InputError("the pairing key must be 32 hex digits (128 bits)", where=where)
+    return key
 
 
 def _check_hour(hour):

@@ -47,10 +47,12 @@ def host_binary(build=True) -> Path:
     return exe
 
 
-def board_args(code=None, speed=None, eeprom=None):
+def board_args(code=None, speed=None, eeprom=None, key=None):
     args = [str(host_binary())]
     if code is not None:
         args += ["--code", str(int(code))]
+    if key is not None:
+        args += ["--key", key.hex() if isinstance(key, (bytes, bytearray)) else str(key)]
     if speed is not None:
         args += ["--speed", repr(float(speed))]
     if eeprom is not None:
@@ -66,22 +68,31 @@ class VirtualBoard:
             vb.lines  # state lines printed so far
     """
 
-    def __init__(self, code=None, speed=None, eeprom=None, room=None, room_tz=None, room_sensor_age_min=0):
-        self.args = board_args(code, speed, eeprom)
+    def __init__(self, code=None, speed=None, eeprom=None, key=None, room=None):
+        """``code`` (+ ``key``, default $ALM_SHEET_BOARD_KEY) pairs the board as a programmer would.
+
+        ``room``: the room the AC cools, read by the board's sensor (None: no sensor). Any
+        object with ``advance(seconds, power_fraction)`` and ``read_f()``: every 50 ms of wall
+        time it is advanced by that many *board* seconds (× ``speed``) with the power the
+        board runs — 1.0/0.0 for the compressor called or not (relay output), level/20 (PWM
+        output), or None while the AC is on its own thermostat (relay released) — and
+        ``read_f()`` (°F, or None = no sensor) becomes the board's AN0 reading.
+        """
+        self.args = board_args(code, speed, eeprom, key)
+        self.room = room
+        self.speed = float(speed or 1.0)
+        self._feeder = None
+        self._stop = threading.Event()
+        self._fed = threading.Event()
         self.proc = None
         self.port = None
-        self.board_port = None  # the board's own pty (``port`` is the twin's when there is a room)
         self.lines = []
         self._reader = None
         self._changed = threading.Condition()
-        # board-sim --room: a RoomModel read as the board's sensor (alm_sheet.board.twin).
-        self.room = room
-        self._room_setup = (room_tz, room_sensor_age_min)
-        self.twin = None
 
     def start(self):
-        self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                     bufsize=1)
+        self.proc = subprocess.Popen(self.args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True, bufsize=1)
         first = self.proc.stdout.readline().strip()
         if not first.startswith("/dev/"):
             try:
@@ -94,36 +105,61 @@ class VirtualBoard:
             said = said.removeprefix("alm-sheet: error: ")
             # Exit 2 is a refused argument (e.g. a bad --eeprom file): the user's to fix.
             raise (InputError if self.proc.returncode == 2 else BoardError)(f"virtual board did not start: {said}")
-        self.port = self.board_port = first
-        if self.room is not None:
-            from .twin import RoomTwin
-
-            tz, age = self._room_setup
-            self.twin = RoomTwin(first, self.room, tz, age, say=self._say).start()
-            self.port = self.twin.port
+        self.port = first
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
+        if self.room is not None:
+            self._feeder = threading.Thread(target=self._feed_room, daemon=True)
+            self._feeder.start()
+            self._fed.wait(5)  # the sensor has a reading before any client asks
         return self
+
+    def power_fraction(self):
+        """What the board runs now, from its last state line (see ``room`` above)."""
+        line = self.lines[-1] if self.lines else ""
+        fields = dict(f.split("=", 1) for f in line.split() if "=" in f)
+        if fields.get("relay") != "on":
+            return None
+        if fields.get("output") == "pwm":
+            return int(fields.get("level", 0)) / 20.0
+        return 1.0 if fields.get("compressor") == "on" else 0.0
+
+    def _feed_room(self):
+        last = time.monotonic()
+        self.feed_error = None
+        first = True
+        while first or not self._stop.wait(0.05):
+            now = time.monotonic()
+            if not first:
+                self.room.advance((now - last) * self.speed, self.power_fraction())
+            last = now
+            temp_f = self.room.read_f()
+            try:
+                self.proc.stdin.write("room none\n" if temp_f is None else f"room_f {float(temp_f):.2f}\n")
+                self.proc.stdin.flush()
+                if first:
+                    time.sleep(0.05)  # a board second (or more) to read it
+                    self._fed.set()
+                    first = False
+            except (BrokenPipeError, ValueError, OSError) as exc:
+                self.feed_error = exc
+                return
 
     def _read(self):
         for line in self.proc.stdout:
-            if self.twin is not None:
-                self.twin.on_line(line)  # the room runs what the board runs
-            self._say(line.rstrip("\n"))
+            with self._changed:
+                self.lines.append(line.rstrip("\n"))
+                self._changed.notify_all()
 
-    def _say(self, line):
-        with self._changed:
-            self.lines.append(line)
-            self._changed.notify_all()
-
-    def wait_for(self, text, timeout=10.0):
-        """Wait until a printed line contains ``text``; return it (None on timeout)."""
+    def wait_for(self, text, timeout=10.0, also=()):
+        """Wait until a printed line contains ``text`` (and every string in ``also``); return it
+        (None on timeout)."""
         deadline = time.monotonic() + timeout
         with self._changed:
             seen = 0
             while True:
                 for line in self.lines[seen:]:
-                    if text in line:
+                    if text in line and all(t in line for t in also):
                         return line
                 seen = len(self.lines)
                 left = deadline - time.monotonic()
@@ -136,6 +172,9 @@ class VirtualBoard:
         self.proc.send_signal(signal.SIGUSR1)
 
     def stop(self):
+        self._stop.set()
+        if self._feeder:
+            self._feeder.join(2)
         if self.proc and self.proc.poll() is None:
             self.proc.terminate()
             try:
@@ -145,10 +184,13 @@ class VirtualBoard:
                 self.proc.wait()
         if self._reader:
             self._reader.join(2)
-        if self.twin is not None:
-            self.twin.stop()
         if self.proc and self.proc.stderr:
             self.proc.stderr.close()
+        if self.proc and self.proc.stdin:
+            try:
+                self.proc.stdin.close()
+            except OSError:
+                pass
 
     def __enter__(self):
         return self.start()
@@ -157,34 +199,9 @@ class VirtualBoard:
         self.stop()
 
 
-def run_room_foreground(code=None, speed=None, eeprom=None, room=None, room_tz=None, room_sensor_age_min=0) -> int:
-    """``alm-sheet board-sim --room``: the board and its simulated room; prints the twin's pty,
-    then the board's state lines and the room's readings, until Ctrl-C / SIGTERM."""
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
-    try:
-        with VirtualBoard(code, speed, eeprom, room=room, room_tz=room_tz, room_sensor_age_min=room_sensor_age_min) \
-                as vb:
-            print(vb.port, flush=True)
-            shown = 0
-            while not stop.is_set() and vb.proc.poll() is None:
-                with vb._changed:
-                    vb._changed.wait(0.2)
-                    new, shown = vb.lines[shown:], len(vb.lines)
-                for line in new:
-                    print(line, flush=True)
-            if vb.proc.poll() not in (None, 0):
-                print(f"alm-sheet: error: board-sim: the board process ended ({vb.proc.returncode})", file=sys.stderr)
-                return 1
-        return 0
-    finally:
-        for sig, h in previous.items():
-            signal.signal(sig, h)
-
-
-def run_foreground(code=None, speed=None, eeprom=None) -> int:
+def run_foreground(code=None, speed=None, eeprom=None, key=None) -> int:
     """``alm-sheet board-sim``: run the virtual board, its output on our stdout, until Ctrl-C."""
-    args = board_args(code, speed, eeprom)
+    args = board_args(code, speed, eeprom, key)
     sys.stdout.flush()
     proc = subprocess.Popen(args)
     # Stopping us must stop the board too, or an orphan keeps the pty alive.
@@ -200,3 +217,32 @@ def run_foreground(code=None, speed=None, eeprom=None) -> int:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def run_room_foreground(code=None, speed=None, eeprom=None, key=None, room=None, room_tz=None) -> int:
+    """``alm-sheet board-sim --room``: the virtual board with ``room`` (a
+    :class:`alm_sheet.board.room.RoomModel`) on its room hook; prints the pty, then the board's
+    state lines and the room's hourly lines, until Ctrl-C / SIGTERM."""
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
+    if room is not None and room_tz is not None:
+        room.tz = room_tz
+    try:
+        with VirtualBoard(code, speed, eeprom, key, room=room) as vb:
+            print(vb.port, flush=True)  # the first line, as board-sim without a room
+            if room is not None:
+                room.on_hour = lambda text: print(text, flush=True)
+            shown = 0
+            while not stop.is_set() and vb.proc.poll() is None:
+                with vb._changed:
+                    vb._changed.wait(0.2)
+                    new, shown = vb.lines[shown:], len(vb.lines)
+                for line in new:
+                    print(line, flush=True)
+            if vb.proc.poll() not in (None, 0):
+                print(f"alm-sheet: error: board-sim: the board process ended ({vb.proc.returncode})", file=sys.stderr)
+                return 1
+        return 0
+    finally:
+        for sig, h in previous.items():
+            signal.signal(sig, h)

@@ -1,4 +1,4 @@
-"""Board sub-commands: push, board status|mode|set-code|set-level, ports, board-sim."""
+"""Board sub-commands: push, board status|mode|set-code|set-level|pair, ports, board-sim."""
 
 import datetime as dt
 import math
@@ -38,7 +38,7 @@ def _client(args):
     from ..board.client import BoardClient
 
     check_link_options(args.timeout, args.retries)
-    return BoardClient(args.port, timeout=args.timeout, retries=args.retries)
+    return BoardClient(args.port, timeout=args.timeout, retries=args.retries, key=getattr(args, "key", None))
 
 
 def check_link_options(timeout, retries):
@@ -224,10 +224,17 @@ def cmd_push(args):
         levels, hours = _stored_levels(_store(args.workbook), label, args.levels_name)
     first, count, note = _window(levels, hours, args, label, now)
     start = _start_hour(hours, first, args)
+    if start is not None and args.start_hour is None:
+        # --from-hour rows that include now: the ones before now's hour of day are over today, and
+        # the board (protocol 2) starts a plan now or at a later hour, never in the past.
+        skip = (now.hour - start) % 24
+        if 0 < skip < count:
+            first, count, start = first + skip, count - skip, now.hour
     window = levels[first:first + count]
     code = _code(args.code)
     with _client(args) as board:
-        st = board.push_schedule(window, start_hour=start, code=code, now=now,
+        # The board clock is set when the TIME frame is sent, not when the workbook was opened.
+        st = board.push_schedule(window, start_hour=start, code=code, planned_at=now,
                                  activate=not args.no_activate)
     start = now.hour if start is None else start
     part = ""
@@ -235,11 +242,22 @@ def cmd_push(args):
         part = f", hours {first}..{first + count - 1} of {len(levels)}"
         if hours and isinstance(hours[first], dt.datetime):
             part += f" = {hours[first]:%Y-%m-%d %H:%M} on"
-    emit([f"pushed {count} h from {start:02d}:00 ({label}{part}) to {args.port}; read back and verified"])
+    emit([f"pushed {count} h from {start:02d}:00 ({label}{part}) to {args.port}; read back and verified",
+          _delivered_line(window, st)])
     _print_status(st, "  ")
     if note:
         print(f"alm-sheet: note: {note}", file=sys.stderr)
     return 0
+
+
+def _delivered_line(levels, st):
+    """What the board will run of the plan: n * 3 min per hour, less its minimum on/off times."""
+    from ..board.actuation import compressor_seconds
+
+    planned = sum(levels) * 180
+    runs = int(compressor_seconds(levels, mode=st.output_mode).sum())
+    return (f"  the board runs {runs / 3600:.2f} h of full power of the {planned / 3600:.2f} h planned "
+            f"({st.output_mode} output, default compressor minimum on 3 / off 5 min)")
 
 
 def cmd_status(args):
@@ -265,9 +283,7 @@ def cmd_set_code(args):
     with _client(args) as board:
         board.login(old)
         board.set_code(new)
-        board.logout()
         board.login(new)  # proves the new code is stored before we report success
-        board.logout()
     emit([f"activation code of the board on {args.port} changed"])
     return 0
 
@@ -283,6 +299,39 @@ def cmd_set_level(args):
         board.set_level(args.level)
         st = board.status()
     emit([f"board on {args.port}: level {st.output_level} now  [{st.leds()}]"])
+    return 0
+
+
+def cmd_pair(args):
+    """Pair an erased board: the activation code and a 128-bit key, once, at installation."""
+    import secrets
+
+    from ..board.client import parse_key
+
+    code = _code(args.new_code, "NEW_CODE")
+    key = parse_key(args.key, "--key") if args.key else secrets.token_bytes(16)
+    with _client(args) as board:
+        board.pair(code, key)
+        board.login(code)  # the board now answers to this code and key
+    emit([f"board on {args.port} paired; keep this key and give it as --key or ${_key_env()}:",
+          key.hex()])
+    return 0
+
+
+def _key_env():
+    from ..board.client import KEY_ENV
+
+    return KEY_ENV
+
+
+def cmd_actuation(args):
+    code = _code(args.code)
+    with _client(args) as board:
+        board.login(code)
+        board.set_actuation(args.output, args.min_on, args.min_off, args.hand_back_f)
+        st = board.status()
+    emit([f"board on {args.port}: output {st.output_mode}, compressor minimum on {args.min_on} min, "
+          f"off {args.min_off} min"])
     return 0
 
 
@@ -302,9 +351,9 @@ def cmd_board_sim(args):
 
     if args.room:
         room, tz = room_from_args(args)
-        return run_room_foreground(code=args.code, speed=args.speed, eeprom=args.eeprom, room=room, room_tz=tz,
-                                   room_sensor_age_min=args.room_sensor_age)
-    return run_foreground(code=args.code, speed=args.speed, eeprom=args.eeprom)
+        return run_room_foreground(code=args.code, speed=args.speed, eeprom=args.eeprom, key=args.key, room=room,
+                                   room_tz=tz)
+    return run_foreground(code=args.code, speed=args.speed, eeprom=args.eeprom, key=args.key)
 
 
 def room_from_args(args):
@@ -356,6 +405,7 @@ def _link_options(p, login=True):
     p.add_argument("--retries", type=int, default=4, help="resends of an unanswered frame (default 4)")
     if login:
         p.add_argument("--code", help=f"activation code (default ${DEFAULT_CODE_ENV} or {FACTORY_CODE})")
+        p.add_argument("--key", help="pairing key, 32 hex digits (default $ALM_SHEET_BOARD_KEY)")
 
 
 def register(subparsers):
@@ -392,19 +442,35 @@ def register(subparsers):
     q.add_argument("level", type=int, metavar="LEVEL")
     _link_options(q)
     q.set_defaults(func=cmd_set_level)
+    q = sub.add_parser("actuation", help="output mode (relay: single-stage, pwm: 0-10 V) and compressor "
+                                         "minimum on/off times")
+    q.add_argument("output", choices=["relay", "pwm"])
+    q.add_argument("--min-on", type=int, default=3, help="minutes, 1..15 (default 3)")
+    q.add_argument("--min-off", type=int, default=5, help="minutes, 1..15 (default 5)")
+    q.add_argument("--hand-back-f", type=float, help="room °F (sensor on AN0) above which the board hands the AC "
+                                                     "back to its thermostat, e.g. comfort max + 4 (default: off)")
+    _link_options(q)
+    q.set_defaults(func=cmd_actuation)
+    q = sub.add_parser("pair", help="pair an erased board: set its activation code and pairing key (once)")
+    q.add_argument("new_code", metavar="NEW_CODE")
+    _link_options(q, login=False)
+    q.add_argument("--key", help="pairing key, 32 hex digits (default: a new random key, printed)")
+    q.set_defaults(func=cmd_pair)
 
     p = subparsers.add_parser("ports", help="list serial ports")
     p.set_defaults(func=cmd_ports)
 
     p = subparsers.add_parser("board-sim", help="run the virtual board on a pseudo-terminal")
-    p.add_argument("--code", type=int, help="activation code to program into its EEPROM (default: the factory "
-                                            "code 1234, or the one kept in --eeprom)")
+    p.add_argument("--code", type=int, help="activation code to pair it with, with --key (default: the one kept "
+                                            "in --eeprom, else an erased board that takes only 'board pair')")
     p.add_argument("--speed", type=float, help="clock speed-up, e.g. 3600 = one board hour per second "
                                                "(default 1: real time)")
     p.add_argument("--eeprom", help="file that keeps the EEPROM between runs")
-    room = p.add_argument_group("simulated room (--room): a closed-loop twin, its temperature as the sensor reading")
+    p.add_argument("--key", help="pairing key to program with --code, 32 hex digits (default $ALM_SHEET_BOARD_KEY)")
+    room = p.add_argument_group("simulated room (--room): the board's room sensor (AN0) reads it")
     room.add_argument("--room", action="store_true",
-                      help="simulate a room driven by the levels the board runs; STATUS reports it (room_temp_f)")
+                      help="simulate a room cooled by what the board runs (compressor on/off, PWM level, or the AC's own "
+                           "thermostat); STATUS reports it (room_temp_f)")
     room.add_argument("--room-epsilon", type=float, default=0.8, help="true ε of the room (default 0.8)")
     room.add_argument("--room-gamma", type=float, default=-1.5, help="true γ, °F/kW (default -1.5)")
     room.add_argument("--room-outdoor-coupling", type=float, default=1.0, help="true β (default 1)")
@@ -416,9 +482,8 @@ def register(subparsers):
     room.add_argument("--room-weather", metavar="FILE.csv", help="tidy weather CSV (timestamp,station,temp_F)")
     room.add_argument("--room-station", help="station in --room-weather")
     room.add_argument("--room-t-out", type=float, help="constant outdoor temperature, °F (default 85)")
-    room.add_argument("--room-start", help="date-time the board's clock starts at, ISO 8601 (local without offset)")
+    room.add_argument("--room-start", help="date-time the room's clock starts at, ISO 8601 (local without offset; default: this hour); "
+                           "it runs at --speed")
     room.add_argument("--room-tz", default="America/Chicago", help="time zone of the board's clock (default "
                                                                   "America/Chicago)")
-    room.add_argument("--room-sensor-age", type=int, default=0, metavar="MIN",
-                      help="age the sensor reports for its readings, minutes (default 0; to try stale readings)")
     p.set_defaults(func=cmd_board_sim)

@@ -17,12 +17,17 @@ extern __sfr __at(0x000A) PCLATH;
 extern __sfr __at(0x000B) INTCON;
 extern __sfr __at(0x000C) PIR1;
 extern __sfr __at(0x0010) T1CON;
+extern __sfr __at(0x0012) T2CON;
 extern __sfr __at(0x0015) CCPR1L;
 extern __sfr __at(0x0016) CCPR1H;
 extern __sfr __at(0x0017) CCP1CON;
 extern __sfr __at(0x0018) RCSTA;
 extern __sfr __at(0x0019) TXREG;
 extern __sfr __at(0x001A) RCREG;
+extern __sfr __at(0x001B) CCPR2L;
+extern __sfr __at(0x001D) CCP2CON;
+extern __sfr __at(0x001E) ADRESH;
+extern __sfr __at(0x001F) ADCON0;
 extern __sfr __at(0x0081) OPTION_REG;
 extern __sfr __at(0x0085) TRISA;
 extern __sfr __at(0x0086) TRISB;
@@ -30,9 +35,11 @@ extern __sfr __at(0x0087) TRISC;
 extern __sfr __at(0x0088) TRISD;
 extern __sfr __at(0x0089) TRISE;
 extern __sfr __at(0x008C) PIE1;
+extern __sfr __at(0x0092) PR2;
 extern __sfr __at(0x0098) TXSTA;
 extern __sfr __at(0x0099) SPBRG;
 extern __sfr __at(0x009C) CMCON;
+extern __sfr __at(0x009E) ADRESL;
 extern __sfr __at(0x009F) ADCON1;
 extern __sfr __at(0x010C) EEDATA;
 extern __sfr __at(0x010D) EEADR;
@@ -40,6 +47,11 @@ extern __sfr __at(0x018C) EECON1;
 extern __sfr __at(0x018D) EECON2;
 
 /* bit masks */
+#define STATUS_TO 0x10
+#define ADCON0_GO 0x04
+#define INTCON_GIE 0x80
+#define INTCON_PEIE 0x40
+#define PIE1_CCP1IE 0x04
 #define PIR1_RCIF 0x20
 #define PIR1_TXIF 0x10
 #define PIR1_CCP1IF 0x04
