@@ -43,12 +43,15 @@ def vboard():
 def test_long_plan_pushes_a_window_and_names_it(week_books, vboard, run_cli):
     week, _ = week_books
     levels = read_named_values(week, "level_elastic")
-    code, out, err = run_cli("push", week, "--port", vboard.port, "--code", CODE,
-                             "--from-hour", 24, "--hours", 12, "--no-activate")
+    hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", week, "--port", vboard.port, "--code", CODE,
+                                                          "--from-hour", 24, "--hours", 12, "--no-activate"))
     assert code == 0, err
-    assert "pushed 12 h from 00:00" in out  # row 24 is 2023-08-11 00:00: it keeps its hour of day and f"({week}, hours 24..35 of 168 = 2023-08-11 00:00 on)" in out
+    # Row 24 is 2023-08-11 00:00: it keeps its hour of day (rows before now's hour are over today).
+    skip = hour if hour < 12 else 0
+    assert f"pushed {12 - skip} h from {skip:02d}:00 ({week}, hours {24 + skip}..35 of 168 = 2023-08-11 {skip:02d}:00 on)" \
+        in out
     with BoardClient(vboard.port) as board:
-        assert board.read_schedule()[1] == levels[24:36]
+        assert board.read_schedule() == (skip, levels[24 + skip:36])
     # Default: the plan does not cover now, so 48 hours from its first row at now's hour of day.
     hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", week, "--port", vboard.port, "--code", CODE))
     assert code == 0, err

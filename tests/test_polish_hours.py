@@ -93,16 +93,19 @@ def test_from_hour_keeps_the_tables_hour_of_day(tmp_path, vboard, run_cli):
     book.chmod(0o644)
     assert run_cli("optimize", book)[0] == 0
     levels = read_named_values(book, "level_elastic")
-    code, out, err = run_cli("push", book, "--port", vboard.port, "--code", CODE, "--from-hour", 0)
+    hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE,
+                                                          "--from-hour", 0))
     assert code == 0, err
-    assert out.startswith("pushed 24 h from 00:00")
+    # Row k runs at k:00: the rows before now's hour are over today, the board plays row `hour` now.
+    assert out.startswith(f"pushed {24 - hour} h from {hour:02d}:00")
     with BoardClient(vboard.port) as board:
-        assert board.read_schedule() == (0, levels)  # the midnight level runs at midnight
-    code, out, err = run_cli("push", book, "--port", vboard.port, "--code", CODE, "--from-hour", 5, "--hours", 3,
-                             "--no-activate")
+        assert board.read_schedule() == (hour, levels[hour:])  # each level at its own hour of day
+    hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE,
+                                                          "--from-hour", 5, "--hours", 3, "--no-activate"))
     assert code == 0, err
+    first = hour if 5 <= hour < 8 else 5  # later today or tomorrow at 05:00 (protocol 2 waits for it)
     with BoardClient(vboard.port) as board:
-        assert board.read_schedule() == (5, levels[5:8])
+        assert board.read_schedule() == (first, levels[first:8])
     hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE,
                                                           "--from-hour", 20 if dt.datetime.now().hour < 12 else 2,
                                                           "--hours", 2))
