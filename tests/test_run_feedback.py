@@ -1,6 +1,7 @@
 """State feedback and online adaptation in `alm-sheet run` on the virtual board (host firmware
-build on a real pty): the board's room sensor of the closed-loop twin (`board-sim --room`),
-stale and missing readings, `--room-temp FILE|CMD`, and `run --adapt` learning the true γ."""
+build on a real pty): the board's room sensor (STATUS room_temp_f, the simulated room on the
+board's room hook, `board-sim --room`), missing readings, `--room-temp FILE|CMD`, and `run --adapt`
+learning the true γ of a plant read through `--room-temp CMD`."""
 
 import datetime as dt
 import sys
@@ -26,9 +27,9 @@ def kiah():
     return Outdoor(TZ, weather=read_weather(WEATHER, "KIAH"))
 
 
-def twin_room(gamma=-1.1, start="2023-08-15T06:00", t_initial=74.0):
-    outdoor = kiah()
-    return RoomModel(RoomParams(0.8, gamma, p_max_kw=P_MAX_KW), outdoor.at,
+def twin_room(gamma=-1.1, start="2023-08-15T06:00", t_initial=74.0, t_out_f=None):
+    t_out_at = kiah().at if t_out_f is None else (lambda hour: t_out_f)
+    return RoomModel(RoomParams(0.8, gamma, p_max_kw=P_MAX_KW), t_out_at,
                      dt.datetime.fromisoformat(start).replace(tzinfo=TZ), t_initial)
 
 
@@ -37,53 +38,71 @@ def log_rows(tmp):
         return log.rows(), log.events(), log.adaptations()
 
 
-def test_status_reply_carries_the_room_of_the_twin_and_old_boards_none():
+ADC_F = 0.88  # the board's sensor resolution: one 10-bit ADC count of the MCP9700 is 0.88 °F
+SPEED = 600  # board seconds per wall second: an hour in 6 s
+
+
+def pwm(port):
+    """Switch the board to the 0-10 V output: the room then runs level/20 of Pmax all hour (Eq. 1
+    exactly), where the relay output runs the compressor level·3 min at full power."""
+    with BoardClient(port) as board:
+        board.login(4321)
+        board.set_actuation("pwm")
+
+
+def test_status_reply_carries_the_room_sensor_and_none_without_one():
     with VirtualBoard(code=4321) as vb, BoardClient(vb.port) as board:
-        assert board.status().room_temp_f is None  # the firmware has no sensor: 20 bytes, as before
-    room = twin_room()
-    with VirtualBoard(code=4321, room=room, room_tz=TZ) as vb, BoardClient(vb.port) as board:
-        assert board.status().room_temp_f == pytest.approx(74.0)
+        assert board.status().room_temp_f is None  # no sensor on AN0
+        assert "room: no sensor" in board.status().lines()
+    room = twin_room(t_out_f=90.0)
+    with VirtualBoard(code=4321, speed=SPEED, room=room) as vb, BoardClient(vb.port) as board:
+        assert board.status().room_temp_f == pytest.approx(74.0, abs=ADC_F)
+        board.login(4321)
+        board.set_actuation("pwm")
         board.push_schedule([10] * 24, code=4321, now=dt.datetime(2023, 8, 15, 6, 0, 0))
-        st = board.read_room(4321, dt.datetime(2023, 8, 15, 7, 0, 0))
-        # One hour at level 10 (10 kW) on the true plant (γ −1.1), KIAH's 06:00 temperature.
-        want = next_temperature_f(74.0, kiah().at(dt.datetime(2023, 8, 15, 6, tzinfo=TZ)), 10.0, 0.8, -1.1)
-        assert st.room_temp_f == pytest.approx(want, abs=0.006) and st.room_age_min == 0
-        assert f"room: {st.room_temp_f:.2f} °F (0 min old)" in st.lines()
+        start_f = room.read_f()
+        assert vb.wait_for("07:00:00", timeout=30) is not None
+        st = board.status()
+        # About one hour at level 10 (10 kW) on the true plant (γ −1.1) at 90 °F outdoors.
+        want = next_temperature_f(start_f, 90.0, 10.0, 0.8, -1.1)
+        assert room.read_f() == pytest.approx(want, abs=0.1)
+        assert st.room_temp_f == pytest.approx(want, abs=ADC_F + 0.1)
+        assert f"room: {st.room_temp_f:.1f} °F" in st.lines()
 
 
-def test_closed_loop_twin_run_starts_each_hour_from_the_measured_room(tmp, run_cli):
-    with VirtualBoard(code=4321, room=twin_room(), room_tz=TZ) as vb:
-        code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--steps", "5",
-                                       "--weather", WEATHER, "--station", "KIAH"))
+def test_closed_loop_run_starts_each_hour_from_the_boards_sensor(tmp, run_cli):
+    """`run --clock sim --speed S` on a board at the same speed: the room runs in board seconds."""
+    with VirtualBoard(code=4321, speed=SPEED, room=twin_room(t_out_f=90.0)) as vb:
+        pwm(vb.port)
+        code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--steps", "3",
+                                       "--speed", SPEED, "--t-out", "90"))
     assert code == 0, err
     rows, events, _ = log_rows(tmp)
-    assert [r["room_temp_source"] for r in rows] == ["board"] * 5
+    assert [r["room_temp_source"] for r in rows] == ["board"] * 3
     assert all(r["temp_start_f"] == r["room_temp_measured_f"] for r in rows)
     for before, after in zip(rows, rows[1:]):
         p = before["level_sent"] * P_MAX_KW / 20
-        # The room really ran the level the board acknowledged, on the true plant (γ −1.1) ...
+        # The room really ran the level the board acknowledged, on the true plant (γ −1.1), as read
+        # by the board's ADC (0.88 °F a count, at the start and the end of the hour) ...
         assert after["room_temp_measured_f"] == pytest.approx(
-            next_temperature_f(before["room_temp_measured_f"], before["t_out_f"], p, 0.8, -1.1), abs=0.006)
-        # ... while the workbook's model (γ −1.5) predicted more cooling: both are kept side by side.
+            next_temperature_f(before["room_temp_measured_f"], before["t_out_f"], p, 0.8, -1.1), abs=2 * ADC_F)
+        # ... while the workbook's model (γ −1.5) predicted: both are kept side by side.
         assert after["room_temp_predicted_f"] == pytest.approx(before["temp_end_f"])
         assert after["room_temp_predicted_f"] == pytest.approx(
             next_temperature_f(before["room_temp_measured_f"], before["t_out_f"], p, 0.8, -1.5))
-        if p > 0:
-            assert after["room_temp_predicted_f"] < after["room_temp_measured_f"] - 0.1
     assert "measured (board)" in out
     assert not [e for e in events if e["kind"] == "room"]
 
 
-def test_a_stale_board_reading_falls_back_to_the_model_and_says_so(tmp, run_cli):
-    with VirtualBoard(code=4321, room=twin_room(), room_tz=TZ, room_sensor_age_min=45) as vb:
+def test_a_board_without_a_sensor_leaves_the_model_and_says_nothing(tmp, run_cli):
+    with VirtualBoard(code=4321) as vb:
         code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--steps", "2", "--t-out", "90"))
     assert code == 0, err
     rows, events, _ = log_rows(tmp)
     assert [r["room_temp_source"] for r in rows] == ["model", "model"]
     assert all(r["room_temp_measured_f"] is None for r in rows)
     assert rows[1]["temp_start_f"] == pytest.approx(rows[0]["temp_end_f"])  # the prediction carried on
-    room = [e["message"] for e in events if e["kind"] == "room"]
-    assert len(room) == 2 and room[0].startswith("stale board reading 74.00 °F (45 min old, limit 30 min)")
+    assert not [e for e in events if e["kind"] == "room"]  # no sensor is not a failure
 
 
 def test_room_temp_file_fresh_missing_stale_implausible_on_the_virtual_board(tmp, run_cli):
@@ -136,14 +155,40 @@ def test_room_temp_command(tmp, run_cli):
         f"no reading ({sys.executable} exited with 3); the model's prediction is used"]
 
 
-def test_run_adapt_learns_the_true_gamma_on_the_twin(tmp, run_cli):
-    """The workbook says γ = −1.5; the twin's room has −1.1. After 12 measured hours the adapter
-    proposes models, accepts those that predict the recent hours better, and plans with them."""
-    with VirtualBoard(code=4321, room=twin_room(), room_tz=TZ) as vb:
+PLANT = """
+import sqlite3, sys
+# The true room (ε 0.8, γ −1.1 °F/kW), one hour on from the run log's last step: what it measured,
+# the outdoor temperature and the level the board acknowledged (level n = n kW of Pmax 20 kW).
+try:
+    with sqlite3.connect(sys.argv[1]) as conn:
+        row = conn.execute("SELECT room_temp_measured_f, t_out_f, level_sent FROM steps "
+                           "WHERE kind = 'step' ORDER BY hour_utc DESC LIMIT 1").fetchone()
+except sqlite3.OperationalError:
+    row = None
+if row is None or row[0] is None:
+    print(74.0)
+else:
+    print(0.8 * row[0] + 0.2 * (row[1] - 1.1 * (row[2] or 0) * 20 / 20))
+"""
+
+
+def plant_command(tmp):
+    script = tmp / "plant.py"
+    script.write_text(PLANT)
+    return f"{sys.executable} {script} {tmp / 'run.sqlite'}"
+
+
+def test_run_adapt_learns_the_true_gamma(tmp, run_cli):
+    """The workbook says γ = −1.5; the room (read through --room-temp CMD) has −1.1. After 12 measured
+    hours the adapter proposes models, accepts those that predict the recent hours better, and plans
+    with them."""
+    with VirtualBoard(code=4321) as vb:
         code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--steps", "30",
-                                       "--weather", WEATHER, "--station", "KIAH", "--adapt", "--adapt-min-hours", "12"))
+                                       "--weather", WEATHER, "--station", "KIAH", "--adapt", "--adapt-min-hours", "12",
+                                       "--room-temp", plant_command(tmp)))
     assert code == 0, err
     rows, events, checks = log_rows(tmp)
+    assert [r["room_temp_source"] for r in rows] == ["command"] * 30
     assert checks and len(checks) == 30 - 1 - 12 + 1
     accepted = [c for c in checks if c["accepted"]]
     assert accepted, [c["reason"] for c in checks]
@@ -161,12 +206,12 @@ def test_run_adapt_learns_the_true_gamma_on_the_twin(tmp, run_cli):
 def test_adapt_state_survives_run_once_from_a_timer(tmp, run_cli):
     """`run --once` every hour (cron, systemd timer): the adapter's state lives in the log, so the
     14th measured hour is its 13th observation, and re-running a logged hour feeds nothing twice."""
-    with VirtualBoard(code=4321, room=twin_room(), room_tz=TZ) as vb:
+    with VirtualBoard(code=4321) as vb:
         for k in range(16):
             hour = dt.datetime(2023, 8, 15, 6) + dt.timedelta(hours=k)
             code, out, err = run_cli(*args(tmp, vb.port, "--start", hour.isoformat(timespec="minutes"), "--once",
                                            "--weather", WEATHER, "--station", "KIAH", "--adapt",
-                                           "--adapt-min-hours", "12"))
+                                           "--adapt-min-hours", "12", "--room-temp", plant_command(tmp)))
             assert code == 0, err
     rows, events, checks = log_rows(tmp)
     assert len(rows) == 16 and [c["hours"] for c in checks] == [12, 13, 14, 15]
@@ -208,49 +253,51 @@ def test_a_log_of_the_previous_version_gets_the_new_columns(tmp_path):
 
 
 def test_run_and_board_sim_room_as_two_processes(tmp, run_cli):
-    """The documented twin: `alm-sheet board-sim --room` in its own process, `run` on its pty."""
+    """The documented closed loop: `alm-sheet board-sim --room --speed S` in its own process, `run
+    --clock sim --speed S` on its pty."""
     import signal
     import subprocess
 
-    cmd = [sys.executable, "-m", "alm_sheet.cli", "board-sim", "--code", "4321", "--room", "--room-gamma", "-1.1",
-           "--room-weather", str(WEATHER), "--room-station", "KIAH", "--room-start", "2023-08-15T06:00"]
+    cmd = [sys.executable, "-m", "alm_sheet.cli", "board-sim", "--code", "4321", "--speed", str(SPEED), "--room",
+           "--room-gamma", "-1.1", "--room-t-out", "90", "--room-start", "2023-08-15T06:00"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=ROOT)
     try:
         port = proc.stdout.readline().strip()
-        code, out, err = run_cli(*args(tmp, port, "--start", "2023-08-15T06:00", "--steps", "3", "--weather", WEATHER,
-                                       "--station", "KIAH"))
+        code, out, err = run_cli("board", "actuation", "pwm", "--port", port, "--code", "4321")
+        assert code == 0, err
+        code, out, err = run_cli(*args(tmp, port, "--start", "2023-08-15T06:00", "--steps", "2", "--speed", SPEED,
+                                       "--t-out", "90"))
         assert code == 0, err
     finally:
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(10) == 0
     rows, _, _ = log_rows(tmp)
-    assert [r["room_temp_source"] for r in rows] == ["board"] * 3
+    assert [r["room_temp_source"] for r in rows] == ["board"] * 2
     p = rows[0]["level_sent"] * P_MAX_KW / 20
     assert rows[1]["room_temp_measured_f"] == pytest.approx(
-        next_temperature_f(rows[0]["room_temp_measured_f"], rows[0]["t_out_f"], p, 0.8, -1.1), abs=0.006)
+        next_temperature_f(rows[0]["room_temp_measured_f"], rows[0]["t_out_f"], p, 0.8, -1.1), abs=2 * ADC_F)
 
 
 def test_board_sim_room_command_on_a_pty():
     import signal
     import subprocess
 
-    cmd = [sys.executable, "-m", "alm_sheet.cli", "board-sim", "--code", "4321", "--room", "--room-t-out", "95",
-           "--room-t-initial", "76", "--room-start", "2023-08-15T06:00"]
+    cmd = [sys.executable, "-m", "alm_sheet.cli", "board-sim", "--code", "4321", "--speed", "3600", "--room",
+           "--room-t-out", "95", "--room-t-initial", "76", "--room-start", "2023-08-15T06:00"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         port = proc.stdout.readline().strip()
         assert port.startswith("/dev/"), proc.stderr.read()
         with BoardClient(port) as board:
-            assert board.status().room_temp_f == pytest.approx(76.0)
-            board.push_schedule([20] * 24, code=4321, now=dt.datetime(2023, 8, 15, 6, 0, 0))
-            st = board.read_room(4321, dt.datetime(2023, 8, 15, 7, 0, 0))
-        assert st.room_temp_f == pytest.approx(next_temperature_f(76.0, 95.0, 20.0, 0.8, -1.5), abs=0.006)
-        for line in proc.stdout:  # the room's readings are printed beside the board's state lines
+            assert board.status().room_temp_f == pytest.approx(76.0, abs=ADC_F)
+        for line in proc.stdout:  # the room's hourly lines are printed beside the board's state lines
             if line.startswith("room 2023-08-15 07:00:00"):
-                assert f"{st.room_temp_f:.2f} °F; board level 20 relay on" in line
+                # Relay released (no plan): the AC's own thermostat (72 °F) ran flat out all hour.
+                want = next_temperature_f(76.0, 95.0, 20.0, 0.8, -1.5)
+                assert line.rstrip().endswith(f" {want:.2f} °F; the hour before: 20.00 kWh (thermostat)")
                 break
     finally:
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(10) == 0
-    bad = subprocess.run(cmd[:6] + ["--room", "--room-gamma", "0.5"], capture_output=True, text=True, cwd=ROOT)
+    bad = subprocess.run(cmd[:4] + ["--room", "--room-gamma", "0.5"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "room gamma must be < 0" in bad.stderr
