@@ -27,7 +27,7 @@ def kiah():
     return Outdoor(TZ, weather=read_weather(WEATHER, "KIAH"))
 
 
-def twin_room(gamma=-1.1, start="2023-08-15T06:00", t_initial=74.0, t_out_f=None):
+def room_model(gamma=-1.1, start="2023-08-15T06:00", t_initial=74.0, t_out_f=None):
     t_out_at = kiah().at if t_out_f is None else (lambda hour: t_out_f)
     return RoomModel(RoomParams(0.8, gamma, p_max_kw=P_MAX_KW), t_out_at,
                      dt.datetime.fromisoformat(start).replace(tzinfo=TZ), t_initial)
@@ -54,7 +54,7 @@ def test_status_reply_carries_the_room_sensor_and_none_without_one():
     with VirtualBoard(code=4321) as vb, BoardClient(vb.port) as board:
         assert board.status().room_temp_f is None  # no sensor on AN0
         assert "room: no sensor" in board.status().lines()
-    room = twin_room(t_out_f=90.0)
+    room = room_model(t_out_f=90.0)
     with VirtualBoard(code=4321, speed=SPEED, room=room) as vb, BoardClient(vb.port) as board:
         assert board.status().room_temp_f == pytest.approx(74.0, abs=ADC_F)
         board.login(4321)
@@ -72,7 +72,7 @@ def test_status_reply_carries_the_room_sensor_and_none_without_one():
 
 def test_closed_loop_run_starts_each_hour_from_the_boards_sensor(tmp, run_cli):
     """`run --clock sim --speed S` on a board at the same speed: the room runs in board seconds."""
-    with VirtualBoard(code=4321, speed=SPEED, room=twin_room(t_out_f=90.0)) as vb:
+    with VirtualBoard(code=4321, speed=SPEED, room=room_model(t_out_f=90.0)) as vb:
         pwm(vb.port)
         code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--steps", "3",
                                        "--speed", SPEED, "--t-out", "90"))
