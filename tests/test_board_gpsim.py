@@ -12,7 +12,10 @@ from alm_sheet.board import protocol as P
 
 FIRMWARE = Path(__file__).resolve().parents[1] / "firmware"
 CYCLES_PER_S = 5_000_000  # 20 MHz crystal / 4
-FACTORY_CODE = 1234
+CODE = 4321
+KEY = bytes.fromhex("00112233445566778899aabbccddeeff")
+AUTH_CYCLES = 1_500_000  # 0.3 s: challenge, MAC (XTEA on the PIC), EEPROM writes, reply
+DAY = 9000  # TIME's day number (2024-08-22)
 
 pytestmark = pytest.mark.firmware
 
@@ -29,9 +32,51 @@ def cod():
     return path
 
 
-def run_gpsim(tmp_path, cod, steps):
+START_CYCLE = 100_000  # past hal_init/board_init
+BIT_CYCLES = CYCLES_PER_S / 9600
+
+
+def uart_edges(start_cycle, data, stop_bit=1):
+    """(cycle, level) edges of ``data`` sent 8N1 at 9600 baud on an idle-high line from
+    ``start_cycle``; ``stop_bit=0`` sends every byte with a low stop bit (a framing error)."""
+    edges, t = [], float(start_cycle)
+    for b in data:
+        bits = [0] + [(b >> i) & 1 for i in range(8)] + [stop_bit]
+        for bit in bits:
+            edges.append((round(t), bit))
+            t += BIT_CYCLES
+        edges.append((round(t), 1))  # back to idle
+        t += BIT_CYCLES
+    return edges
+
+
+class Pc:
+    """Builds the frames a PC would send to a board paired with CODE/KEY, predicting the
+    board's nonces (boot counter ``boot``, then 1, 2, ... per challenge) since a gpsim run
+    is scripted ahead of time. ``auth`` gives two steps: CHALLENGE, then the command + MAC."""
+
+    def __init__(self, boot=1):
+        self.boot, self.count, self.seq = boot, 0, 0
+
+    def nonce(self):
+        return bytes([self.boot >> 8, self.boot & 0xFF, self.count >> 8, self.count & 0xFF])
+
+    def plain(self, kind, payload=b"", cycles=200_000):
+        return (P.encode_frame(self.seq, kind, payload), cycles)
+
+    def auth(self, kind, args=b"", code=CODE, key=KEY, cycles=AUTH_CYCLES):
+        self.count += 1
+        self.seq += 1
+        tag = P.mac(key, self.nonce(), code, kind, self.seq, bytes(args))
+        return [self.plain(P.CMD_CHALLENGE), (P.encode_frame(self.seq, kind, bytes(args) + tag), cycles)]
+
+
+def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None, extra=()):
     """steps: list of (frame bytes or None, cycles to run after it). Returns
-    (port snapshots after each step, bytes the firmware wrote to TXREG)."""
+    (port snapshots after each step, bytes the firmware wrote to TXREG).
+    ``rx_edges`` [(cycle, level)]: drive RC7 from this bit-banged waveform instead of
+    the usart module (to inject framing errors); ``watch``: more registers whose
+    writes are logged (returned in ``run_gpsim.writes`` as [(cycle, name, value)])."""
     log = tmp_path / "txreg.log"
     lines = [
         "processor p16f877a",
@@ -40,14 +85,23 @@ def run_gpsim(tmp_path, cod, steps):
         "module load usart U1",
         "node pic_rx",
         "node pic_tx",
-        "attach pic_rx portc7 U1.TXPIN",
         "attach pic_tx portc6 U1.RXPIN",
         "U1.txbaud = 9600",
         "U1.rxbaud = 9600",
-        f"log on {log.resolve()}",
-        "log w _TXREG",
+        "p16f877a.BreakOnReset = false",  # a watchdog reset must not stop the run
     ]
-    cycle = 100_000  # past hal_init/board_init
+    if rx_edges is None:
+        lines.append("attach pic_rx portc7 U1.TXPIN")
+    else:
+        lines += ["stimulus asynchronous_stimulus", "initial_state 1", "start_cycle 0", "{"]
+        lines.append(",\n".join(f"{c}, {v}" for c, v in rx_edges))
+        lines += ["}", "name rxwave", "end", "attach pic_rx portc7 rxwave"]
+    lines += list(extra)
+    image = P.eeprom_image(CODE, KEY) if eeprom is None else eeprom
+    lines += [f"p16f877a.eeData[{i}] = {b}" for i, b in enumerate(image)]
+    lines += [f"log on {log.resolve()}", "log w _TXREG"]
+    lines += [f"log w {name}" for name in watch]
+    cycle = START_CYCLE
     lines += [f"break c {cycle}", "run"]
     for frame, run_cycles in steps:
         for b in frame or b"":
@@ -62,12 +116,22 @@ def run_gpsim(tmp_path, cod, steps):
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out[-2000:]
     assert "***ERROR" not in out, out[out.index("***ERROR") - 500:][:1500]
+    assert "overflow" not in out.lower(), out[-1500:]  # the 8-level call stack
     values = re.findall(r"_PORT([ABDE]) = 0x([0-9a-fA-F]+)", out)
     snaps = []
     for i in range(0, len(values), 4):
         snaps.append({port: int(v, 16) for port, v in values[i:i + 4]})
     assert len(snaps) == len(steps), out[-1500:]
-    tx = bytes(int(v, 16) for v in re.findall(r"Wrote: 0x([0-9A-Fa-f]+) to _TXREG", log.read_text()))
+    text = log.read_text()
+    tx = bytes(int(v, 16) for v in re.findall(r"Wrote: 0x([0-9A-Fa-f]+) to _TXREG", text))
+    run_gpsim.writes, cycle_now = [], 0
+    for line in text.splitlines():
+        m = re.match(r"0x([0-9A-Fa-f]{8,}) ", line)
+        if m:
+            cycle_now = int(m.group(1), 16)
+        m = re.match(r"\s+Wrote: 0x([0-9A-Fa-f]+) to (\w+)\(", line)
+        if m:
+            run_gpsim.writes.append((cycle_now, m.group(2), int(m.group(1), 16)))
     return snaps, tx
 
 
@@ -76,47 +140,195 @@ def replies(tx):
 
 
 def test_pushed_schedule_lights_leds_bad_crc_ignored_and_hour_steps(tmp_path, cod):
-    fr = P.encode_frame
-    code = bytes([FACTORY_CODE >> 8, FACTORY_CODE & 0xFF])
-    bad = bytearray(fr(5, P.CMD_LOAD, bytes([10, 15, 15, 15])))
-    bad[-1] ^= 0x01
-    exchange = 200_000  # 40 ms: a frame and its reply at 9600 baud
-    steps = [
-        (fr(1, P.CMD_LOAD, bytes([10, 1])), exchange),   # 0: refused, not logged in
-        (fr(2, P.CMD_LOGIN, code), exchange),            # 1
-        (fr(3, P.CMD_TIME, bytes([10, 59, 58])), exchange),
-        (fr(4, P.CMD_LOAD, bytes([10, 3, 12, 20])), exchange),
-        (fr(6, P.CMD_SET_MODE, bytes([1])), exchange),   # 4: optimized -> 3 LEDs, relay on
-        (bytes(bad), exchange),                          # 5: bad CRC: nothing changes
-        (fr(7, P.CMD_READ), exchange),                   # 6
-        (None, int(2.1 * CYCLES_PER_S)),                 # 7: 11:00 -> level 12
-    ]
+    pc = Pc()
+    steps = [pc.plain(P.CMD_LOAD, bytes([0, 1]) + bytes(4))]           # 0: refused, no challenge
+    steps += pc.auth(P.CMD_LOGIN)                                        # 1, 2
+    steps += pc.auth(P.CMD_TIME, bytes([DAY >> 8, DAY & 0xFF, 10, 59, 56]))  # 3, 4
+    steps += pc.auth(P.CMD_LOAD, bytes([0, 3, 12, 20]))                  # 5, 6: from this hour
+    steps += pc.auth(P.CMD_SET_MODE, bytes([1]))                         # 7, 8: 3 LEDs, relay on
+    bad = pc.auth(P.CMD_LOAD, bytes([0, 15, 15, 15]))
+    frame = bytearray(bad[1][0])
+    frame[-1] ^= 0x01
+    steps += [bad[0], (bytes(frame), 200_000)]                           # 9, 10: bad CRC: nothing
+    steps += [pc.plain(P.CMD_READ)]                                      # 11
+    steps += [(None, int(3.2 * CYCLES_PER_S))]                           # 12: 11:00 -> level 12
     snaps, tx = run_gpsim(tmp_path, cod, steps)
     assert snaps[0] == {"A": 0, "B": 0, "D": 0, "E": 0}
-    assert snaps[4] == {"A": 0, "B": 0x07, "D": 0, "E": 1}
-    assert snaps[5] == snaps[4]
-    assert snaps[7] == {"A": 0, "B": 0xFF, "D": 0x0F, "E": 1}
+    assert snaps[8] == {"A": 0, "B": 0x07, "D": 0, "E": 1}
+    assert snaps[10] == snaps[8]
+    assert snaps[12] == {"A": 0, "B": 0xFF, "D": 0x0F, "E": 1}  # 12 LEDs
     got = replies(tx)
-    assert got[0] == (1, P.CMD_LOAD | P.REPLY_NAK, bytes([P.ERR_NOT_LOGGED_IN]))
-    assert [(s, k) for s, k, _ in got[1:5]] == [
-        (2, P.CMD_LOGIN | P.REPLY_ACK), (3, P.CMD_TIME | P.REPLY_ACK),
-        (4, P.CMD_LOAD | P.REPLY_ACK), (6, P.CMD_SET_MODE | P.REPLY_ACK)]
+    assert got[0] == (0, P.CMD_LOAD | P.REPLY_NAK, bytes([P.ERR_NO_CHALLENGE]))
+    assert got[1][1:] == (P.CMD_CHALLENGE | P.REPLY_ACK, bytes([0, 1, 0, 1]))  # the predicted nonce
+    assert [k for _, k, _ in got[2:9:2]] == [
+        P.CMD_LOGIN | P.REPLY_ACK, P.CMD_TIME | P.REPLY_ACK, P.CMD_LOAD | P.REPLY_ACK, P.CMD_SET_MODE | P.REPLY_ACK]
     # no reply to the corrupt frame; the read-back still has the last good schedule
-    assert got[5] == (7, P.CMD_READ | P.REPLY_ACK, bytes([10, 3, 3, 12, 20]))
-    assert len(got) == 6
+    assert got[-1][1:] == (P.CMD_READ | P.REPLY_ACK, bytes([10, 3, 3, 12, 20]))
+    assert len(got) == 11
 
 
 def test_wrong_code_refused_on_the_chip(tmp_path, cod):
-    fr = P.encode_frame
-    steps = [
-        (fr(1, P.CMD_LOGIN, bytes([0, 1])), 200_000),
-        (fr(2, P.CMD_SET_LEVEL, bytes([9])), 200_000),
-        (fr(3, P.CMD_STATUS), 250_000),
-    ]
+    pc = Pc()
+    steps = pc.auth(P.CMD_LOGIN, code=1234)
+    steps += pc.auth(P.CMD_SET_LEVEL, bytes([9]), key=bytes(16))
+    steps += [pc.plain(P.CMD_STATUS, cycles=250_000)]
     snaps, tx = run_gpsim(tmp_path, cod, steps)
     got = replies(tx)
-    assert got[0] == (1, P.CMD_LOGIN | P.REPLY_NAK, bytes([P.ERR_WRONG_CODE]))
-    assert got[1] == (2, P.CMD_SET_LEVEL | P.REPLY_NAK, bytes([P.ERR_NOT_LOGGED_IN]))
-    st = P.Status.from_payload(got[2][2])
-    assert st.mode == "default" and st.default_reason == "power-on" and st.firmware == "1.0"
-    assert snaps[1] == {"A": 0, "B": 0, "D": 0, "E": 0}
+    assert got[1][1:] == (P.CMD_LOGIN | P.REPLY_NAK, bytes([P.ERR_AUTH]))
+    assert got[3][1:] == (P.CMD_SET_LEVEL | P.REPLY_NAK, bytes([P.ERR_AUTH]))
+    st = P.Status.from_payload(got[4][2])
+    assert st.mode == "default" and st.default_reason == "power-on" and st.firmware == "2.0"
+    assert st.auth_fails == 2 and st.paired
+    assert snaps[3] == {"A": 0, "B": 0, "D": 0, "E": 0}
+
+
+def test_erased_eeprom_is_unpaired_not_factory_code(tmp_path, cod):
+    """No factory code: an erased board answers STATUS and takes PAIR, nothing else."""
+    pc = Pc()
+    steps = pc.auth(P.CMD_SET_LEVEL, bytes([9]), code=1234, key=bytes(16))
+    steps += [pc.plain(P.CMD_STATUS, cycles=250_000)]
+    _, tx = run_gpsim(tmp_path, cod, steps, eeprom=b"\xff" * 256)
+    got = replies(tx)
+    assert got[1][1:] == (P.CMD_SET_LEVEL | P.REPLY_NAK, bytes([P.ERR_NOT_PAIRED]))
+    assert not P.Status.from_payload(got[2][2]).paired
+
+
+def test_bitbanged_frame_is_answered(tmp_path, cod):
+    """The bit-banged waveform (used below for framing errors) is a valid 9600-baud line."""
+    edges = uart_edges(START_CYCLE + 1000, P.encode_frame(9, P.CMD_STATUS))
+    _, tx = run_gpsim(tmp_path, cod, [(None, 300_000)], rx_edges=edges)
+    assert [(s, k) for s, k, _ in replies(tx)] == [(9, P.CMD_STATUS | P.REPLY_ACK)]
+
+
+def test_framing_error_does_not_stop_the_receiver(tmp_path, cod):
+    """A byte with a low stop bit (noise, a break, a USB adapter powering up) sets FERR;
+    RCIF clears only when RCREG is read. The next frame must be answered and the
+    error counted once (SDCC dropped the RCREG read of the FERR branch)."""
+    t = START_CYCLE + 1000
+    edges = uart_edges(t, b"\x00", stop_bit=0)  # a framing error
+    t = edges[-1][0] + 20_000
+    edges += uart_edges(t, P.encode_frame(9, P.CMD_STATUS))
+    t = edges[-1][0] + 200_000
+    edges += uart_edges(t, P.encode_frame(10, P.CMD_STATUS))
+    _, tx = run_gpsim(tmp_path, cod, [(None, 600_000)], rx_edges=edges)
+    got = replies(tx)
+    assert [(s, k) for s, k, _ in got] == [(9, P.CMD_STATUS | P.REPLY_ACK), (10, P.CMD_STATUS | P.REPLY_ACK)]
+    st = P.Status.from_payload(got[1][2])
+    assert st.link_errors == 1 and st.last_error == P.REASONS[P.ERR_FRAMING]
+
+
+def test_overrun_resets_the_parser_and_the_next_frame_is_answered(tmp_path, cod):
+    """A second frame sent while the board transmits its 36-byte STATUS reply overflows the
+    2-byte FIFO (OERR). The receiver is restarted, the stale FIFO bytes and the half frame
+    are dropped, and a frame sent right after the reply is answered."""
+    fr = P.encode_frame
+    steps = [
+        (fr(1, P.CMD_STATUS) + fr(2, P.CMD_STATUS), 260_000),  # 2 arrives during the reply to 1
+        (fr(3, P.CMD_STATUS), 250_000),
+    ]
+    _, tx = run_gpsim(tmp_path, cod, steps)
+    got = replies(tx)
+    assert [(s, k) for s, k, _ in got] == [(1, P.CMD_STATUS | P.REPLY_ACK), (3, P.CMD_STATUS | P.REPLY_ACK)]
+    st = P.Status.from_payload(got[1][2])
+    assert st.link_errors == 1 and st.last_error == P.REASONS[P.ERR_OVERRUN]
+
+
+def ram_address(name):
+    """Address of a (static) C variable from gplink's map of the PIC build."""
+    text = (FIRMWARE / "build" / "pic" / "firmware.map").read_text()
+    return int(re.search(rf"^\s*_{name}\s+0x([0-9a-f]+)\s+data", text, re.M).group(1), 16)
+
+
+def second_writes(writes, addr):
+    """Cycles at which the board's seconds counter was written (= board seconds)."""
+    reg = f"REG{addr:03X}"
+    return [c for c, name, _ in writes if name == reg]
+
+
+def test_timer_period_gives_exact_10_ms_ticks(tmp_path, cod):
+    """Timer1 + CCP1 special event trigger: on silicon Timer1 is cleared on the count after
+    the match, so a tick is CCPR1 + 1 counts. CCPR1 = 6250 gave 6251 counts (160 ppm slow,
+    14 s a day); 6249 gives 6250 * 8 * 200 ns = 10.000 ms. gpsim 0.31 models the period as
+    CCPR1 counts, so in gpsim each board second must be exactly 100 * 8 * CCPR1 cycles:
+    one board tick per timer period, none lost, none extra."""
+    addr = ram_address("clock_s")
+    run_gpsim(tmp_path, cod, [(None, int(4.2 * CYCLES_PER_S))], watch=[f"0x{addr:x}", "_CCPR1H", "_CCPR1L"])
+    regs = {name: v for _, name, v in run_gpsim.writes if name in ("_CCPR1H", "_CCPR1L")}
+    ccpr1 = (regs["_CCPR1H"] << 8) | regs["_CCPR1L"]
+    assert ccpr1 + 1 == CYCLES_PER_S // 8 // 100  # silicon: 6250 counts = 10 ms
+    ticks = second_writes(run_gpsim.writes, addr)[1:]  # [0] is board_init's clear
+    assert len(ticks) == 4
+    per_second = [b - a for a, b in zip(ticks, ticks[1:])]
+    assert all(abs(d - 100 * 8 * ccpr1) <= 100 for d in per_second), per_second
+
+
+def test_clock_keeps_time_while_answering_status_polls(tmp_path, cod):
+    """Blocking transmits used to swallow the 10 ms ticks (each 36-byte STATUS reply
+    is 38 ms on the wire). 100 polls in 5 s: the board clock still counts 5 s."""
+    addr = ram_address("clock_s")
+    steps = [(P.encode_frame(k, P.CMD_STATUS), 250_000) for k in range(100)]
+    steps.append((None, int(0.3 * CYCLES_PER_S)))
+    _, tx = run_gpsim(tmp_path, cod, steps, watch=[f"0x{addr:x}"])
+    assert len(replies(tx)) == 100
+    ticks = second_writes(run_gpsim.writes, addr)[1:]
+    total_s = (100 * 250_000 + int(0.3 * CYCLES_PER_S)) / CYCLES_PER_S
+    assert len(ticks) == int(total_s + (START_CYCLE / CYCLES_PER_S))  # one write per board second
+    # every second lands within one reply (38 ms) of its exact cycle
+    assert all(abs((c - ticks[0]) - k * 100 * 8 * 6249) < 200_000 for k, c in enumerate(ticks))
+
+
+@pytest.fixture(scope="module")
+def hang_cod():
+    build = subprocess.run(["bash", str(FIRMWARE / "build.sh"), "pic-hang"], capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr + build.stdout
+    return FIRMWARE / "build" / "hang" / "firmware.cod"
+
+
+def test_watchdog_resets_a_hung_loop_into_the_fail_safe(tmp_path, hang_cod):
+    """Test build: its loop hangs for good once level 20 is output. The watchdog
+    (config word WDTE = 1, 1:128 prescaler, ~2.3 s) resets the part: relay released,
+    LEDs dark, and STATUS says why."""
+    pc = Pc()
+    steps = pc.auth(P.CMD_TIME, bytes([DAY >> 8, DAY & 0xFF, 12, 0, 0]))
+    steps += pc.auth(P.CMD_SET_LEVEL, bytes([20]))  # 2, 3: relay on, 20 LEDs, then hung
+    steps += [(None, int(0.5 * CYCLES_PER_S)),      # 4: still hung, still driving the AC
+              (None, int(3.5 * CYCLES_PER_S)),      # 5
+              pc.plain(P.CMD_STATUS, cycles=250_000)]
+    snaps, tx = run_gpsim(tmp_path, hang_cod, steps)
+    assert snaps[3]["E"] == 1 and snaps[4] == {"A": 0x2E, "B": 0xFF, "D": 0xFF, "E": 1}  # LED17..20 = RA1-3, RA5
+    assert snaps[5] == {"A": 0, "B": 0, "D": 0, "E": 0}
+    got = replies(tx)
+    assert got[-1][1] == P.CMD_STATUS | P.REPLY_ACK
+    st = P.Status.from_payload(got[-1][2])
+    assert st.mode == "default" and st.default_reason == "watchdog" and st.count == 1  # plan kept
+
+
+def test_room_sensor_on_an0_is_averaged_and_reported(tmp_path, cod):
+    """0.78 V on AN0 (an MCP9700 at 28 °C = 82.4 °F): STATUS reports ~160 ADC counts."""
+    extra = ["module load pullup VS", "VS.resistance = 100", "VS.voltage = 0.78", "node an0",
+             "attach an0 porta0 VS.pin"]
+    pc = Pc()
+    _, tx = run_gpsim(tmp_path, cod, [(None, int(1.5 * CYCLES_PER_S)), pc.plain(P.CMD_STATUS, cycles=300_000)],
+                      extra=extra)
+    st = P.Status.from_payload(replies(tx)[-1][2])
+    assert st.room_temp_f == pytest.approx(82.4, abs=3.0)  # gpsim loads the 100-ohm source a little (80.1)
+    _, tx = run_gpsim(tmp_path, cod, [(None, int(1.5 * CYCLES_PER_S)), pc.plain(P.CMD_STATUS, cycles=300_000)])
+    assert P.Status.from_payload(replies(tx)[-1][2]).room_temp_f is None  # nothing on AN0
+
+
+def test_compressor_pin_follows_the_level_with_minimum_off_time(tmp_path, cod):
+    """Relay mode with 1-min minimums: after the take-over RE1 (compressor call) stays low for
+    the minimum off time, then goes high; PWM mode sets CCP2's duty for the level."""
+    pc = Pc()
+    steps = pc.auth(P.CMD_SET_ACTUATION, bytes([P.OUT_RELAY, 1, 1, 0, 0]))
+    steps += pc.auth(P.CMD_TIME, bytes([DAY >> 8, DAY & 0xFF, 12, 0, 0]))
+    steps += pc.auth(P.CMD_LOAD, bytes([0, 12]))
+    steps += pc.auth(P.CMD_SET_MODE, bytes([1]))                # 6, 7: relay engaged, compressor off
+    steps += [(None, int(55 * CYCLES_PER_S)),                   # 8: still resting
+              (None, int(8 * CYCLES_PER_S))]                    # 9: called
+    steps += pc.auth(P.CMD_SET_ACTUATION, bytes([P.OUT_PWM, 1, 1, 0, 0]))
+    steps += [(None, int(1.5 * CYCLES_PER_S))]                  # 12: PWM: the relay output hands over
+    snaps, tx = run_gpsim(tmp_path, cod, steps, watch=["_CCPR2L"])
+    assert snaps[7]["E"] == 1 and snaps[8]["E"] == 1
+    assert snaps[9]["E"] == 3  # RE0 relay + RE1 compressor
+    assert [v for _, name, v in run_gpsim.writes if name == "_CCPR2L"][-1] == 153  # level 12 of 20 -> 60 %

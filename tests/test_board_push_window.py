@@ -43,12 +43,15 @@ def vboard():
 def test_long_plan_pushes_a_window_and_names_it(week_books, vboard, run_cli):
     week, _ = week_books
     levels = read_named_values(week, "level_elastic")
-    code, out, err = run_cli("push", week, "--port", vboard.port, "--code", CODE,
-                             "--from-hour", 24, "--hours", 12, "--no-activate")
+    hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", week, "--port", vboard.port, "--code", CODE,
+                                                          "--from-hour", 24, "--hours", 12, "--no-activate"))
     assert code == 0, err
-    assert "pushed 12 h from 00:00" in out  # row 24 is 2023-08-11 00:00: it keeps its hour of day and f"({week}, hours 24..35 of 168 = 2023-08-11 00:00 on)" in out
+    # Row 24 is 2023-08-11 00:00: it keeps its hour of day (rows before now's hour are over today).
+    skip = hour if hour < 12 else 0
+    assert f"pushed {12 - skip} h from {skip:02d}:00 ({week}, hours {24 + skip}..35 of 168 = 2023-08-11 {skip:02d}:00 on)" \
+        in out
     with BoardClient(vboard.port) as board:
-        assert board.read_schedule()[1] == levels[24:36]
+        assert board.read_schedule() == (skip, levels[24 + skip:36])
     # Default: the plan does not cover now, so 48 hours from its first row at now's hour of day.
     hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", week, "--port", vboard.port, "--code", CODE))
     assert code == 0, err
@@ -215,7 +218,7 @@ def test_board_sim_refuses_an_eeprom_it_cannot_keep_or_read(tmp_path):
     foreign = tmp_path / "foreign.bin"
     foreign.write_bytes(bytes(range(256)))
     proc = sim("--eeprom", foreign)
-    assert proc.returncode == 2 and "the activation code fails its check byte" in proc.stderr
+    assert proc.returncode == 2 and "has no valid pairing record" in proc.stderr
     assert garbage.read_bytes() == b"not an eeprom\n" * 5 and foreign.read_bytes() == bytes(range(256))
     with pytest.raises(Exception, match="virtual board did not start: board-sim: .* is not an EEPROM image"):
         VirtualBoard(eeprom=garbage).start()

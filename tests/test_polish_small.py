@@ -30,7 +30,7 @@ def test_help_texts_describe_options_and_give_defaults():
     assert "--soffice SOFFICE LibreOffice's program" in _help("lo-press")
     assert "interpolation (default 3)" in _help("mpc")
     board_sim = _help("board-sim")
-    assert "(default: the factory code 1234" in board_sim and "(default 1: real time)" in board_sim
+    assert "(default: the one kept in --eeprom" in board_sim and "(default 1: real time)" in board_sim
     run = _help("run")
     assert "each board reply (default 0.3)" in run and "without reply (default 4)" in run
 

@@ -2,8 +2,9 @@
 
 Each step starts from the room temperature at the start of its hour:
 
-- **measured**, from ``--room-temp FILE|CMD`` when given, else from the board's sensor when its
-  STATUS reply carries one (:attr:`alm_sheet.board.protocol.Status.room_temp_f`);
+- **measured**, from ``--room-temp FILE|CMD`` when given, else from the board's sensor when it
+  has one (:attr:`alm_sheet.board.protocol.Status.room_temp_f`, the MCP9700 on AN0; current when
+  the STATUS reply is);
 - otherwise **predicted**: the model's prediction from the hour before (Eq. 1 with the power the
   AC was estimated to run), as before state feedback existed.
 
@@ -59,20 +60,21 @@ def read_room(cfg: RunConfig, hour: dt.datetime, clock, events) -> tuple:
 
 
 def _board_reading(cfg: RunConfig, now: dt.datetime) -> Optional[RoomReading]:
+    """The board's room sensor (STATUS ``room_temp_f``, the board's averaged AN0 reading): it has
+    no age of its own, so a reading is taken as current when its STATUS reply is; None without a
+    sensor or a reply. STATUS needs no login (a wrong code would count toward the lockout)."""
     from ..board.client import BoardClient, BoardError
 
     factory = cfg.board_client or (lambda port: BoardClient(port, timeout=cfg.board_timeout_s,
                                                             retries=cfg.board_retries))
     try:
         with factory(cfg.port) as board:
-            if board.status().room_temp_f is None:
-                return None  # no sensor: no login (a wrong code would count toward the lockout twice)
-            st = board.read_room(cfg.code, now.astimezone(cfg.tz).replace(tzinfo=None))
+            temp_f = getattr(board.status(), "room_temp_f", None)
     except BoardError:
         return None
-    if st.room_temp_f is None:
+    if temp_f is None:
         return None
-    return RoomReading(float(st.room_temp_f), now - dt.timedelta(minutes=int(st.room_age_min or 0)), "board")
+    return RoomReading(float(temp_f), now, "board")
 
 
 # ------------------------------------------------------------------------------- adaptation

@@ -1,11 +1,17 @@
 /* Host HAL: the board core on a POSIX pseudo-terminal (the virtual board).
  *
- *   alm-board-host [--code N] [--eeprom FILE] [--speed X]
+ *   alm-board-host [--code N --key HEX32] [--eeprom FILE] [--speed X]
  *
+ * --code/--key program the pairing record into the EEPROM like a PIC programmer
+ * would (the key may also come from $ALM_SHEET_BOARD_KEY); without them the board
+ * keeps what the EEPROM file holds, or starts unpaired (erased).
  * Prints the slave device path as its first line, then one line per state
  * change. --speed X runs the board clock X times faster than real time (the
  * frame-gap timer stays real-time so frames still parse). SIGUSR1 resets the
- * board (like the reset pin: RAM lost, EEPROM kept); SIGINT/SIGTERM exit. */
+ * board (like the reset pin: RAM lost, EEPROM kept); SIGINT/SIGTERM exit.
+ *
+ * Room sensor: lines "room_f 78.5" on stdin set the reading of the MCP9700 on AN0
+ * (converted to ADC counts as the PIC would read them); "room none" = no sensor. */
 #include <errno.h>
 #include <fcntl.h>
 #include <poll.h>
@@ -77,12 +83,46 @@ void hal_eeprom_write(uint8_t addr, uint8_t value)
     }
 }
 
-void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay)
+static uint16_t room_adc_value; /* 0 = no sensor */
+
+uint16_t hal_room_adc(void)
+{
+    return room_adc_value;
+}
+
+/* "room_f F" / "room none" from stdin (alm_sheet.board.sim feeds its room model through it). */
+static void read_room_line(void)
+{
+    static char line[128];
+    static size_t len;
+    char c;
+    while (read(0, &c, 1) == 1) {
+        if (c != '\n') {
+            if (len + 1 < sizeof line)
+                line[len++] = c;
+            continue;
+        }
+        line[len] = '\0';
+        len = 0;
+        if (!strncmp(line, "room_f ", 7)) {
+            /* MCP9700: 0.5 V at 0 degC, 10 mV/degC; 10 bits of 5 V */
+            double v = 0.5 + (atof(line + 7) - 32.0) / 1.8 * 0.01, adc = v * 1023.0 / 5.0 + 0.5;
+            room_adc_value = (uint16_t)(adc < 0 ? 0 : adc > 1023 ? 1023 : adc);
+        } else if (!strcmp(line, "room none")) {
+            room_adc_value = 0;
+        }
+    }
+}
+
+void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay, uint8_t compressor,
+                 uint8_t pwm_level)
 {
     (void)leds_b;
     (void)leds_d;
     (void)leds_a;
     (void)relay; /* state is printed from board_status() by the main loop */
+    (void)compressor;
+    (void)pwm_level;
 }
 
 static double now_s(void)
@@ -105,6 +145,8 @@ static const char *why_name(uint8_t w)
     case WHY_SCHEDULE_END: return "schedule-end";
     case WHY_LINK_TIMEOUT: return "link-timeout";
     case WHY_COMMAND: return "command";
+    case WHY_WATCHDOG: return "watchdog";
+    case WHY_ROOM_HOT: return "room-too-warm";
     default: return "?";
     }
 }
@@ -115,7 +157,8 @@ static void print_state(int force)
 {
     static uint8_t last[STATUS_LEN];
     static int have_last;
-    static const int keys[] = {ST_MODE, ST_WHY, ST_FLAGS, ST_HOUR, ST_INDEX, ST_HOURS_LEFT, ST_LEVEL, ST_OUTPUT};
+    static const int keys[] = {ST_MODE, ST_WHY, ST_FLAGS, ST_HOUR, ST_INDEX, ST_HOURS_LEFT, ST_LEVEL, ST_OUTPUT, ST_ACT};
+    static const char *const act_mode[] = {"relay", "pwm"};
     char leds[BOARD_MAX_LEVEL + 1];
     size_t i;
     int changed = force || !have_last;
@@ -130,11 +173,12 @@ static void print_state(int force)
     for (i = 0; i < BOARD_MAX_LEVEL; i++)
         leds[i] = i < board_st[ST_OUTPUT] ? '#' : '.';
     leds[BOARD_MAX_LEVEL] = '\0';
-    printf("%02u:%02u:%02u mode=%s reason=%s hour=%u index=%u left=%u level=%u leds=%s relay=%s login=%s\n",
+    printf("%02u:%02u:%02u mode=%s reason=%s hour=%u index=%u left=%u level=%u leds=%s relay=%s compressor=%s "
+           "output=%s paired=%s\n",
            board_st[ST_HOUR], board_st[ST_MINUTE], board_st[ST_SECOND], mode_name(board_st[ST_MODE]),
            why_name(board_st[ST_WHY]), board_st[ST_HOUR], board_st[ST_INDEX], board_st[ST_HOURS_LEFT],
-           board_st[ST_OUTPUT], leds, board_st[ST_MODE] == MODE_OPTIMIZED ? "on" : "off",
-           (board_st[ST_FLAGS] & 1u) ? "yes" : "no");
+           board_st[ST_OUTPUT], leds, (board_st[ST_ACT] & 2u) ? "on" : "off", (board_st[ST_ACT] & 1u) ? "on" : "off",
+           act_mode[(board_st[ST_ACT] >> 2) & 1u], (board_st[ST_FLAGS] & 1u) ? "yes" : "no");
     fflush(stdout);
 }
 
@@ -152,13 +196,15 @@ static void on_stop(int sig)
 
 static void usage(void)
 {
-    fprintf(stderr, "alm-sheet: error: board-sim: usage: alm-board-host [--code N] [--eeprom FILE] [--speed X]\n");
+    fprintf(stderr, "alm-sheet: error: board-sim: usage: alm-board-host [--code N --key HEX32] [--eeprom FILE] [--speed X]\n");
     exit(2);
 }
 
 int main(int argc, char **argv)
 {
     long code = -1;
+    const char *key_hex = getenv("ALM_SHEET_BOARD_KEY");
+    uint8_t key[BOARD_KEY_LEN];
     double speed = 1.0;
     int slave_fd, i;
     const char *slave;
@@ -166,6 +212,7 @@ int main(int argc, char **argv)
     struct sigaction sa;
     double t0, next_tick;
     unsigned long seconds_done = 0;
+    int room_input = 1;
 
     for (i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--code") && i + 1 < argc) {
@@ -175,6 +222,8 @@ int main(int argc, char **argv)
                 fprintf(stderr, "alm-sheet: error: board-sim: --code must be 0..65535\n");
                 return 2;
             }
+        } else if (!strcmp(argv[i], "--key") && i + 1 < argc) {
+            key_hex = argv[++i];
         } else if (!strcmp(argv[i], "--eeprom") && i + 1 < argc) {
             eeprom_path = argv[++i];
         } else if (!strcmp(argv[i], "--speed") && i + 1 < argc) {
@@ -201,12 +250,17 @@ int main(int argc, char **argv)
                         eeprom_path, (unsigned)sizeof eeprom);
                 return 2;
             }
-            if (code < 0 && !(eeprom[0] == 0xFF && eeprom[1] == 0xFF && eeprom[2] == 0xFF) &&
-                eeprom[2] != (uint8_t)(eeprom[0] ^ eeprom[1] ^ 0xA5u)) {
-                fprintf(stderr, "alm-sheet: error: board-sim: %s: the activation code fails its check byte "
-                                "(not an EEPROM image of this board); give --code N to program one\n",
-                        eeprom_path);
-                return 2;
+            if (code < 0 && !board_eeprom_paired()) {
+                size_t k;
+                int erased = 1;
+                for (k = 0; k < 0x30; k++)
+                    erased &= eeprom[k] == 0xFF;
+                if (!erased) {
+                    fprintf(stderr, "alm-sheet: error: board-sim: %s has no valid pairing record "
+                                    "(not an EEPROM image of this board); give --code N --key K to program one\n",
+                            eeprom_path);
+                    return 2;
+                }
             }
         } else if (errno != ENOENT) {
             fprintf(stderr, "alm-sheet: error: board-sim: cannot read %s: %s\n", eeprom_path, strerror(errno));
@@ -220,11 +274,29 @@ int main(int argc, char **argv)
         }
     }
     if (code >= 0) {
-        /* Program the EEPROM like a PIC programmer would: code + check byte. */
-        uint8_t hi = (uint8_t)(code >> 8), lo = (uint8_t)(code & 0xFF);
-        hal_eeprom_write(0, hi);
-        hal_eeprom_write(1, lo);
-        hal_eeprom_write(2, (uint8_t)(hi ^ lo ^ 0xA5u));
+        /* Program the pairing record like a PIC programmer would (an erased EEPROM first). */
+        size_t k;
+        if (!key_hex || strlen(key_hex) != 2 * BOARD_KEY_LEN) {
+            fprintf(stderr, "alm-sheet: error: board-sim: --code needs a pairing key of 32 hex digits "
+                            "(--key or $ALM_SHEET_BOARD_KEY)\n");
+            return 2;
+        }
+        for (k = 0; k < BOARD_KEY_LEN; k++) {
+            unsigned v;
+            if (sscanf(key_hex + 2 * k, "%2x", &v) != 1 || !strchr("0123456789abcdefABCDEF", key_hex[2 * k]) ||
+                !strchr("0123456789abcdefABCDEF", key_hex[2 * k + 1])) {
+                fprintf(stderr, "alm-sheet: error: board-sim: --key must be 32 hex digits\n");
+                return 2;
+            }
+            key[k] = (uint8_t)v;
+        }
+        memset(eeprom, 0xFF, sizeof eeprom);
+        board_program_pairing((uint16_t)code, key);
+        if (eeprom_path && (errno = eeprom_save()) != 0) {
+            fprintf(stderr, "alm-sheet: error: board-sim: cannot save the EEPROM to %s: %s\n", eeprom_path,
+                    strerror(errno));
+            return 2;
+        }
     }
 
     master_fd = posix_openpt(O_RDWR | O_NOCTTY);
@@ -244,6 +316,7 @@ int main(int argc, char **argv)
     cfsetospeed(&tio, B9600);
     tcsetattr(slave_fd, TCSANOW, &tio);
 
+    fcntl(0, F_SETFL, fcntl(0, F_GETFL) | O_NONBLOCK);
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_usr1;
     sigaction(SIGUSR1, &sa, NULL);
@@ -252,28 +325,39 @@ int main(int argc, char **argv)
     sigaction(SIGTERM, &sa, NULL);
     signal(SIGPIPE, SIG_IGN);
 
+    board_init(); /* before the device is announced: its EEPROM writes are done when a client connects */
     printf("%s\n", slave);
     fflush(stdout);
-    board_init();
     print_state(1);
 
     t0 = now_s();
     next_tick = t0 + 0.01;
     while (!stop_requested) {
-        struct pollfd pfd;
+        struct pollfd pfd[2];
         double t = now_s();
         int wait_ms = (int)((next_tick - t) * 1000.0);
         unsigned long target;
         if (wait_ms < 0)
             wait_ms = 0;
-        pfd.fd = master_fd;
-        pfd.events = POLLIN;
-        pfd.revents = 0;
-        if (poll(&pfd, 1, wait_ms) > 0 && (pfd.revents & POLLIN)) {
+        pfd[0].fd = master_fd;
+        pfd[0].events = POLLIN;
+        pfd[0].revents = 0;
+        pfd[1].fd = room_input ? 0 : -1;
+        pfd[1].events = POLLIN;
+        pfd[1].revents = 0;
+        if (poll(pfd, 2, wait_ms) > 0 && (pfd[1].revents & (POLLIN | POLLHUP))) {
+            if (pfd[1].revents & POLLIN)
+                read_room_line();
+            else
+                room_input = 0; /* stdin closed */
+        }
+        if (pfd[0].revents & POLLIN) {
             uint8_t buf[256];
             ssize_t n = read(master_fd, buf, sizeof buf), k;
-            for (k = 0; k < n; k++)
+            for (k = 0; k < n; k++) {
                 board_rx_byte(buf[k]);
+                board_poll();
+            }
         }
         if (reset_requested) {
             reset_requested = 0;
