@@ -238,9 +238,24 @@ class BoardClient:
                 raise BoardError(f"board on {self.url}: malformed challenge ({len(nonce)} bytes; firmware too old?)")
             try:
                 return self.transact(command, args_for_nonce(nonce) if args_for_nonce else args, nonce=nonce)
+            except WrongCodeError as exc:
+                self._say_if_locked(exc)
+                raise
             except NakError as exc:
                 if exc.reason != P.ERR_NO_CHALLENGE or again:
                     raise
+
+    def _say_if_locked(self, exc):
+        """The failure that starts a lockout is refused like the others: ask the board, so that
+        this message (not only the next attempt's) says that authentication is now locked."""
+        try:
+            st = self.status()
+        except BoardError:
+            return
+        if st.locked_out or st.lockout_s:
+            exc.locked_out = True
+            wait = f" (wait {st.lockout_s} s)" if st.lockout_s else ""
+            exc.args = (f"{exc.args[0]}; the board is now locked out after repeated failed authentications{wait}",)
 
     def login(self, code):
         """Check ``code`` (with the pairing key) on the board: an authenticated no-op."""

@@ -445,7 +445,9 @@ def register(subparsers):
     q.set_defaults(func=cmd_set_level)
     q = sub.add_parser("actuation", help="output mode (relay: single-stage, pwm: 0-10 V) and compressor "
                                          "minimum on/off times")
-    q.add_argument("output", choices=["relay", "pwm"])
+    q.add_argument("output", choices=["relay", "pwm"],
+                   help="relay: a single-stage AC, level n = n·3 min on per hour; pwm: the 0-10 V input of a "
+                        "variable-speed unit (CCP PWM through an RC filter)")
     q.add_argument("--min-on", type=int, default=3, help="minutes, 1..15 (default 3)")
     q.add_argument("--min-off", type=int, default=5, help="minutes, 1..15 (default 5)")
     q.add_argument("--hand-back-f", type=float, help="room °F (sensor on AN0) above which the board hands the AC "
@@ -453,7 +455,7 @@ def register(subparsers):
     _link_options(q)
     q.set_defaults(func=cmd_actuation)
     q = sub.add_parser("pair", help="pair an erased board: set its activation code and pairing key (once)")
-    q.add_argument("new_code", metavar="NEW_CODE")
+    q.add_argument("new_code", metavar="NEW_CODE", help="the activation code to pair with, 0..65535")
     _link_options(q, login=False)
     q.add_argument("--key", help="pairing key, 32 hex digits (default: a new random key, printed)")
     q.set_defaults(func=cmd_pair)
