@@ -88,12 +88,14 @@ class OpenpyxlStore:
         return self.wb[sheet].max_row
 
     def read_column(self, sheet, letter, first_row, last_row):
-        ws = self.wb[sheet]
         col = col_index(letter)
         if last_row < first_row:
             return []
-        values = [row[0] for row in ws.iter_rows(min_row=first_row, max_row=last_row, min_col=col, max_col=col,
-                                                 values_only=True)]
+        # Straight from the cell dictionary: iter_rows would create an empty Cell for every gap
+        # (8760 rows × every column read), which costs more than the reading.
+        cells = self.wb[sheet]._cells
+        values = [None if (cell := cells.get((row, col))) is None else cell.value
+                  for row in range(first_row, last_row + 1)]
         if any(isinstance(v, str) and v.startswith("=") for v in values):
             values = self._computed(sheet, letter, first_row, values)
         return values
@@ -116,24 +118,40 @@ class OpenpyxlStore:
         return out
 
     def write_column(self, sheet, letter, first_row, values, number_format=None, formula=False):
+        from openpyxl.styles.cell_style import StyleArray
+
         ws = self.wb[sheet]
         col = col_index(letter)
+        cells = ws._cells
+        fmt_id = None  # the number format's index, looked up once per column
         for k, value in enumerate(values):
-            cell = ws.cell(row=first_row + k, column=col)
+            row = first_row + k
+            cell = cells.get((row, col))
+            if cell is None:
+                cell = ws.cell(row=row, column=col)
             if isinstance(value, np.generic):
                 value = value.item()
             cell.value = value
             if isinstance(value, str) and not formula:
                 cell.data_type = "s"  # text stays text, even when it starts with '='
             if number_format:
-                cell.number_format = number_format
+                if fmt_id is None:
+                    cell.number_format = number_format
+                    fmt_id = cell._style.numFmtId
+                else:  # what cell.number_format = ... does, without the per-cell lookup
+                    if cell._style is None:
+                        cell._style = StyleArray()
+                    cell._style.numFmtId = fmt_id
 
     def clear(self, sheet, letters, first_row, last_row):
         ws = self.wb[sheet]
+        cells = ws._cells
+        cols = [col_index(letter) for letter in letters]
         for row in range(first_row, min(last_row, ws.max_row) + 1):
-            for letter in letters:
-                cell = ws.cell(row=row, column=col_index(letter))
-                cell.value = None
+            for col in cols:
+                cell = cells.get((row, col))
+                if cell is not None:  # a cell never made is empty already
+                    cell.value = None
 
     def add_sheet(self, sheet):
         """A fresh, empty sheet named ``sheet`` (replacing one of that name, at the same place)."""
