@@ -1,6 +1,8 @@
 """Solver back-ends for :class:`alm_sheet.formulation.LinearProgram`.
 
-- ``cbc`` (default): PuLP with the CBC binary that PuLP bundles. Handles the MILP (part-load).
+- ``cbc`` (default): the CBC binary that PuLP bundles, on the MPS file PuLP would write (written
+  directly from the arrays by :mod:`alm_sheet.mps`, so the same file and the same answer as a
+  PuLP model, several times faster for long tables). Handles the MILP (part-load).
 - ``highs``: HiGHS in-process through highspy (LP and MILP).
 
 Each back-end takes the same LinearProgram and returns a :class:`Solution`; nothing about the
@@ -74,7 +76,9 @@ def _finite(value):
     return value if np.isfinite(value) else None
 
 
-def _solve_cbc(lp: LinearProgram, time_limit_s, start=None):
+def _pulp_problem(lp: LinearProgram):
+    """The PuLP model of ``lp``: (problem, one variable per column). The reference the direct
+    MPS writer (:mod:`alm_sheet.mps`) reproduces; also used when it does not apply."""
     import pulp
 
     prob = pulp.LpProblem("alm_sheet", pulp.LpMinimize)
@@ -100,14 +104,28 @@ def _solve_cbc(lp: LinearProgram, time_limit_s, start=None):
             prob += pulp.LpConstraint(expr, pulp.LpConstraintGE, rhs=float(lo))
         if np.isfinite(hi):
             prob += pulp.LpConstraint(expr, pulp.LpConstraintLE, rhs=float(hi))
+    return prob, variables
+
+
+def _cbc_cmd(time_limit_s, warm):
+    import pulp
+
+    with warnings.catch_warnings():
+        # PuLP 3.x warns that the bundled CBC goes away in 4.0; pyproject pins pulp < 4.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return pulp.PULP_CBC_CMD(msg=False, timeLimit=time_limit_s, warmStart=warm)
+
+
+def _solve_cbc_pulp(lp: LinearProgram, time_limit_s, start=None):
+    """CBC through a PuLP model (the way PuLP users do it)."""
+    import pulp
+
+    prob, variables = _pulp_problem(lp)
     warm = bool(start) and lp.is_mip
     if warm:
         for j, value in start.items():
             variables[j].setInitialValue(float(value))
-    with warnings.catch_warnings():
-        # PuLP 3.x warns that the bundled CBC goes away in 4.0; pyproject pins pulp < 4.
-        warnings.simplefilter("ignore", DeprecationWarning)
-        cmd = pulp.PULP_CBC_CMD(msg=False, timeLimit=time_limit_s, warmStart=warm)
+    cmd = _cbc_cmd(time_limit_s, warm)
     try:
         prob.solve(cmd)
     except pulp.PulpSolverError as exc:
@@ -118,6 +136,66 @@ def _solve_cbc(lp: LinearProgram, time_limit_s, start=None):
     x = np.array([v.value() if v.value() is not None else 0.0 for v in variables], dtype=float)
     # A time-limited MILP reports "Optimal" with an integer-feasible, not proven, solution.
     proven = getattr(prob, "sol_status", pulp.LpSolutionOptimal) == pulp.LpSolutionOptimal
+    return Solution(OPTIMAL, x, float(lp.cost @ x), "cbc", proven)
+
+
+# CBC's first solution-file word -> (PuLP status, proven optimal), as PuLP's COIN_CMD reads it.
+_CBC_STATUS = {"Optimal": ("Optimal", True), "Infeasible": ("Infeasible", False),
+               "Integer": ("Infeasible", False), "Unbounded": ("Unbounded", False),
+               "Stopped": ("Not Solved", False)}
+
+
+def _solve_cbc(lp: LinearProgram, time_limit_s, start=None):
+    """CBC on the MPS file PuLP would write for ``lp`` (:mod:`alm_sheet.mps`), run with PuLP's own
+    CBC binary and arguments: the same answer as :func:`_solve_cbc_pulp`, without building the
+    PuLP model (most of the time for long tables)."""
+    import os
+    import subprocess
+
+    from .mps import mps_text, read_solution, start_text
+
+    made = mps_text(lp)
+    if made is None:  # no cost at all: PuLP adds a dummy variable; let it
+        return _solve_cbc_pulp(lp, time_limit_s, start)
+    text, used = made
+    warm = bool(start) and lp.is_mip
+    cmd = _cbc_cmd(time_limit_s, warm)
+    if not cmd.available():
+        raise SolverError(f"CBC failed: Pulp: cannot execute {cmd.path}")
+    mps_path, sol_path, mst_path = cmd.create_tmp_files("alm_sheet", "mps", "sol", "mst")
+    try:
+        with open(mps_path, "w") as fh:
+            fh.write(text)
+        # The argument list PuLP's COIN_CMD.solve_CBC builds for these options.
+        args = [cmd.path, mps_path]
+        if warm:
+            with open(mst_path, "w") as fh:
+                fh.write(start_text(used, start))
+            args += ["-mips", mst_path]
+        if cmd.timeLimit is not None:
+            args += ["-sec", f"{cmd.timeLimit}"]
+        for option in cmd.options + cmd.getOptions():
+            args += ("-" + option).split()
+        args += ["-solve" if cmd.mip else "-initialSolve", "-printingOptions", "all", "-solution", sol_path]
+        with open(os.devnull, "w") as devnull:
+            code = subprocess.call(args, stdout=devnull, stderr=devnull, stdin=subprocess.DEVNULL)
+        if code != 0:
+            raise SolverError(f"CBC failed: Pulp: Error while trying to execute, use msg=True for more "
+                              f"details{cmd.path}")
+        if not os.path.exists(sol_path):
+            raise SolverError(f"CBC failed: Pulp: Error while executing {cmd.path}")
+        word, words, x = read_solution(sol_path, used, len(lp.cost))
+        if warm:  # PuLP: a variable not in the file keeps the start value it was given
+            missing = set(start) - set(used)
+            for j in missing:
+                x[j] = float(start[j])
+    finally:
+        cmd.delete_tmp_files(mps_path, sol_path, mst_path)
+    status, proven = _CBC_STATUS.get(word, ("Undefined", False))
+    if status == "Not Solved" and len(words) >= 5 and words[4] == "objective":
+        status, proven = OPTIMAL, False  # stopped on time with a solution: integer-feasible
+    if status != OPTIMAL:
+        return Solution(INFEASIBLE if status == "Infeasible" else status, None, None, "cbc")
     return Solution(OPTIMAL, x, float(lp.cost @ x), "cbc", proven)
 
 
