@@ -116,8 +116,11 @@ class PriceTable:
     # -- selection ----------------------------------------------------------------------
     def select(self, market=None, location=None):
         """Rows of one market and/or location, sorted by interval start."""
-        rows = [r for r in self.rows()
-                if (market is None or r[2] == market) and (location is None or r[3] == location)]
+        keep = [i for i, (m, loc) in enumerate(zip(self.market, self.location))
+                if (market is None or m == market) and (location is None or loc == location)]
+        minutes, prices = self.interval_min.tolist(), self.price_per_mwh.tolist()
+        rows = [(self.interval_start[i], minutes[i], self.market[i], self.location[i], prices[i], self.row_source[i])
+                for i in keep]  # the rows() tuples of the kept rows only
         rows.sort(key=lambda r: (r[2], r[3], r[0].astimezone(UTC), r[1]))
         return self._with_rows(rows)
 
