@@ -118,6 +118,7 @@ class OpenpyxlStore:
         return out
 
     def write_column(self, sheet, letter, first_row, values, number_format=None, formula=False):
+        from openpyxl.cell.cell import Cell
         from openpyxl.styles.cell_style import StyleArray
 
         ws = self.wb[sheet]
@@ -129,11 +130,15 @@ class OpenpyxlStore:
             cell = cells.get((row, col))
             if cell is None:
                 cell = ws.cell(row=row, column=col)
-            if isinstance(value, np.generic):
-                value = value.item()
-            cell.value = value
-            if isinstance(value, str) and not formula:
-                cell.data_type = "s"  # text stays text, even when it starts with '='
+            kind = type(value)
+            if (kind is float or kind is int) and type(cell) is Cell:
+                cell._value, cell.data_type = value, "n"  # what the value setter does for a number
+            else:
+                if isinstance(value, np.generic):
+                    value = value.item()
+                cell.value = value
+                if isinstance(value, str) and not formula:
+                    cell.data_type = "s"  # text stays text, even when it starts with '='
             if number_format:
                 if fmt_id is None:
                     cell.number_format = number_format
@@ -144,13 +149,19 @@ class OpenpyxlStore:
                     cell._style.numFmtId = fmt_id
 
     def clear(self, sheet, letters, first_row, last_row):
+        from openpyxl.cell.cell import Cell
+
         ws = self.wb[sheet]
         cells = ws._cells
         cols = [col_index(letter) for letter in letters]
         for row in range(first_row, min(last_row, ws.max_row) + 1):
             for col in cols:
                 cell = cells.get((row, col))
-                if cell is not None:  # a cell never made is empty already
+                if cell is None:
+                    continue  # a cell never made is empty already
+                if type(cell) is Cell:
+                    cell._value, cell.data_type = None, "n"  # what cell.value = None does
+                else:
                     cell.value = None
 
     def add_sheet(self, sheet):
