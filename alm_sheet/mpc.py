@@ -214,6 +214,8 @@ def _same_hour_earlier(k, last_known, hod=None):
     same clock hour is not 24 rows back: then the last row ≤ last_known with that hour of day.
     """
     k = np.asarray(k)
+    if k.size and k.max() <= last_known:
+        return k.copy()  # every hour known (what both rules below give then); the common case
     if hod is None:
         m = np.maximum(np.ceil((k - last_known) / 24.0), 0).astype(int)
         j = k - 24 * m

@@ -26,7 +26,8 @@ def driving_temperature_f(t_out_f, outdoor_coupling=1.0, heat_gain_f=0.0):
     ``heat_gain_f`` may be a scalar or one value per hour. With the defaults (β = 1, g = 0) this
     returns Tout itself (bit for bit), so the paper's results are reproduced exactly.
     """
-    if outdoor_coupling == 1.0 and np.all(np.asarray(heat_gain_f) == 0.0):
+    no_gain = heat_gain_f == 0.0 if isinstance(heat_gain_f, (int, float)) else np.all(np.asarray(heat_gain_f) == 0.0)
+    if outdoor_coupling == 1.0 and no_gain:
         return np.asarray(t_out_f, dtype=float) if not np.isscalar(t_out_f) else float(t_out_f)
     return outdoor_coupling * np.asarray(t_out_f, dtype=float) + np.asarray(heat_gain_f, dtype=float)
 

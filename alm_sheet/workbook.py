@@ -6,7 +6,9 @@ The cell-level logic is in :mod:`alm_sheet.sheetio`; this module only adapts ope
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
+import gc
 import io
 import zipfile
 from pathlib import Path
@@ -24,6 +26,24 @@ REPRODUCIBLE_TIME = (2024, 1, 1, 0, 0, 0)
 
 
 # --------------------------------------------------------------------------- opening
+
+@contextlib.contextmanager
+def gc_paused():
+    """Pause Python's cyclic garbage collector while openpyxl makes or writes many cells.
+
+    Every Cell is a new object, so a big table triggers collection after collection, each one
+    scanning every object of the workbook already in memory: with a year of hours that is a third
+    of the time of loading and writing. openpyxl's cells leave no garbage cycles behind to collect
+    (they are freed by reference counting), and the collector is restored as it was afterwards.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
 
 def open_workbook(path, data_only=False):
     """Load a workbook with openpyxl, turning every way a file can be wrong into an InputError."""
@@ -56,7 +76,8 @@ def open_workbook(path, data_only=False):
     except (zipfile.BadZipFile, EOFError, OSError, NotImplementedError) as exc:
         raise InputError(f"is a corrupt workbook: {exc}", where=label) from None
     try:
-        return openpyxl.load_workbook(path, keep_vba=path.suffix.lower() == ".xlsm", data_only=data_only)
+        with gc_paused():
+            return openpyxl.load_workbook(path, keep_vba=path.suffix.lower() == ".xlsm", data_only=data_only)
     except Exception as exc:  # noqa: BLE001 - openpyxl raises many types for a broken file
         cause = exc
         while cause is not None:  # openpyxl wraps the parser's error in a ValueError
@@ -118,11 +139,15 @@ class OpenpyxlStore:
         return out
 
     def write_column(self, sheet, letter, first_row, values, number_format=None, formula=False):
+        ws = self.wb[sheet]
+        col = col_index(letter)
+        with gc_paused():
+            self._write_cells(ws, col, first_row, values, number_format, formula)
+
+    def _write_cells(self, ws, col, first_row, values, number_format, formula):
         from openpyxl.cell.cell import Cell
         from openpyxl.styles.cell_style import StyleArray
 
-        ws = self.wb[sheet]
-        col = col_index(letter)
         cells = ws._cells
         fmt_id = None  # the number format's index, looked up once per column
         for k, value in enumerate(values):
@@ -187,7 +212,7 @@ def _store(path, wb=None):
 
 def save_workbook(wb, target):
     """Save atomically (temp file in the target's folder, renamed on success)."""
-    with atomic_path(target) as tmp:
+    with atomic_path(target) as tmp, gc_paused():
         wb.save(tmp)
 
 
