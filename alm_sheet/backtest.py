@@ -224,17 +224,12 @@ def _hour_of_day_by_row(store, rows):
     return out
 
 
-def _hourly_by_utc(paths, location, market, tables=None):
-    """{UTC hour start: $/MWh} of one market at one location over the files (``tables``: the
-    files already read, path -> PriceTable, filled as they are read: one reading per file)."""
+def _hourly_by_utc(paths, location, market):
     from .prices import read_prices
 
     out = {}
-    tables = {} if tables is None else tables
     for path in paths:
-        if path not in tables:
-            tables[path] = read_prices(path, location=None)
-        table = tables[path]
+        table = read_prices(path, location=None)
         if location not in table.locations():
             continue
         hours, prices = table.series(market, location)
@@ -260,9 +255,8 @@ def load_season(price_paths, weather_path, location: str, start, days: int, sett
     start = start if isinstance(start, dt.date) else _parse_date(start)
     if not 1 <= days <= MAX_HOURS // 24:
         raise InputError(f"days must be 1..{MAX_HOURS // 24}, got {days}", where="--days")
-    tables = {}
-    da = _hourly_by_utc(price_paths, location, "DA", tables)
-    rt = _hourly_by_utc(price_paths, rt_location or location, "RT", tables)
+    da = _hourly_by_utc(price_paths, location, "DA")
+    rt = _hourly_by_utc(price_paths, rt_location or location, "RT")
     names = ", ".join(str(p) for p in price_paths)
     if not da and not rt:
         raise InputError(f"no prices for location {location!r}", where=names)

@@ -174,20 +174,12 @@ class OpenpyxlStore:
                     cell._style.numFmtId = fmt_id
 
     def clear(self, sheet, letters, first_row, last_row):
-        from openpyxl.cell.cell import Cell
-
         ws = self.wb[sheet]
-        cells = ws._cells
-        cols = [col_index(letter) for letter in letters]
-        for row in range(first_row, min(last_row, ws.max_row) + 1):
-            for col in cols:
-                cell = cells.get((row, col))
-                if cell is None:
-                    continue  # a cell never made is empty already
-                if type(cell) is Cell:
-                    cell._value, cell.data_type = None, "n"  # what cell.value = None does
-                else:
-                    cell.value = None
+        cols = {col_index(letter) for letter in letters}
+        # Only the cells that exist (ws.cell would create every cell of the range to empty it).
+        for (row, col), cell in ws._cells.items():
+            if col in cols and first_row <= row <= last_row:
+                cell.value = None
 
     def add_sheet(self, sheet):
         """A fresh, empty sheet named ``sheet`` (replacing one of that name, at the same place)."""
@@ -212,7 +204,7 @@ def _store(path, wb=None):
 
 def save_workbook(wb, target):
     """Save atomically (temp file in the target's folder, renamed on success)."""
-    with atomic_path(target) as tmp, gc_paused():
+    with atomic_path(target) as tmp:
         wb.save(tmp)
 
 
@@ -271,7 +263,8 @@ def optimize_workbook(path, out_path=None, solver="cbc", now=None) -> Plan:
         _results_layout(store.wb.create_sheet(C.RESULTS_SHEET))  # deleted by the user: lay it out again
     plan = plan_store(store, solver, now)
     add_result_charts(store.wb, plan.n_hours)
-    save_workbook(store.wb, out_path or path)
+    with gc_paused():  # saving a big table writes every cell: see gc_paused
+        save_workbook(store.wb, out_path or path)
     return plan
 
 

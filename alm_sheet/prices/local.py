@@ -82,39 +82,27 @@ def read_tidy_csv(path, location=None, text=None):
                          where=f"{path}, line 1")
     has_source = len(header) > 5 and header[5] == "source"
     rows = []
-    starts = {}  # timestamp text -> datetime: each appears once per market and location, parse it once
     for lineno, row in enumerate(reader, start=2):
-        ts = row[0].strip() if row else ""
-        if len(row) < 5 or not ts:  # the blank-line and short-row checks, off the common path
-            if not row or not "".join(row).strip():
-                continue
-            if len(row) < 5:
-                raise InputError(f"expected {len(header)} fields, found {len(row)}", where=f"{path}, line {lineno}")
-        minutes, mkt, loc = row[1].strip(), row[2].strip(), row[3].strip()
-        start = starts.get(ts)
-        if start is None:
-            start = starts[ts] = parse_interval_start(ts, f"{path}, line {lineno}")
+        if not row or not "".join(row).strip():
+            continue
+        where = f"{path}, line {lineno}"
+        if len(row) < 5:
+            raise InputError(f"expected {len(header)} fields, found {len(row)}", where=where)
+        ts, minutes, mkt, loc, price = (c.strip() for c in row[:5])
+        start = parse_interval_start(ts, where)
         if minutes not in ("5", "15", "60"):
-            raise InputError(f"interval_min must be 5, 15 or 60, found {minutes!r}", where=f"{path}, line {lineno}")
+            raise InputError(f"interval_min must be 5, 15 or 60, found {minutes!r}", where=where)
         if mkt not in MARKETS:
-            raise InputError(f"market must be DA or RT, found {mkt!r}", where=f"{path}, line {lineno}")
+            raise InputError(f"market must be DA or RT, found {mkt!r}", where=where)
         if not loc:
-            raise InputError("location is empty", where=f"{path}, line {lineno}")
-        try:
-            value = float(row[4])  # the common case; '$', '(12.5)' and errors go the careful way
-        except ValueError:
-            value = None
-        if value is None or value != value or value in (_INF, -_INF):
-            value = _price(row[4], f"{path}, line {lineno}")
+            raise InputError("location is empty", where=where)
+        value = _price(price, where)
         src = row[5].strip() if has_source and len(row) > 5 else NAME
         if location is None or loc == location:
             rows.append((start, int(minutes), mkt, loc, value, src))
     if location is not None and not rows:
         raise InputError(f"no rows for location {location!r}", where=str(path))
     return PriceTable.from_rows(rows, source=NAME, urls=[str(path)])
-
-
-_INF = float("inf")
 
 
 def _price(text, where):
