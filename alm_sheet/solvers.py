@@ -189,6 +189,9 @@ def _solve_cbc(lp: LinearProgram, time_limit_s, start=None):
             missing = set(start) - set(used)
             for j in missing:
                 x[j] = float(start[j])
+    except OSError as exc:  # CBC talks through files in the temp folder: a full disk ends here
+        raise SolverError(f"CBC cannot write its files in the temp folder ({exc.strerror or exc}); free some "
+                          f"space there or use --solver highs") from None
     finally:
         cmd.delete_tmp_files(mps_path, sol_path, mst_path)
     status, proven = _CBC_STATUS.get(word, ("Undefined", False))

@@ -99,3 +99,29 @@ def test_no_cost_at_all_goes_through_pulp():
     assert mps_text(lp) is None
     ours = _solve_cbc(lp, None)
     assert ours.status == "Optimal" and ours.objective == 0.0
+
+
+def test_no_room_for_cbcs_files_is_a_solver_error(tmp_path):
+    # The MPS file does not fit (a file-size limit stands in for a full temp folder): one SolverError.
+    import subprocess
+    import sys
+
+    code = """
+import resource, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # over the limit, write() fails with EFBIG as on a full disk
+import numpy as np
+from alm_sheet.errors import SolverError
+from alm_sheet.formulation import build_lp
+from alm_sheet.settings import Settings
+from alm_sheet.solvers import _solve_cbc
+lp = build_lp(Settings(), np.full(200, 30.0), np.full(200, 90.0), np.full(200, 70.0), np.full(200, 75.0))
+resource.setrlimit(resource.RLIMIT_FSIZE, (4000, 4000))
+try:
+    _solve_cbc(lp, None)
+except SolverError as exc:
+    print(exc)
+    sys.exit(4)
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 4, proc.stderr
+    assert "CBC cannot write its files in the temp folder" in proc.stdout
