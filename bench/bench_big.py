@@ -1,8 +1,8 @@
 """Big files: a 122-day backtest, an 8760-h optimize and a 2928-h mpc, each beside a bare openpyxl
 load+save of its own output, in the same run.
 
-    python bench/bench_big.py                       # 3 rounds of everything (about 2 min)
-    python bench/bench_big.py --quick               # 1 round (well under a minute)
+    python bench/bench_big.py                       # 3 rounds of every part (a few minutes)
+    python bench/bench_big.py --quick               # 1 round of backtest, optimize, mpc (about a minute)
     python bench/bench_big.py --against /old/tree   # also time another checkout, side by side
 
 Targets (issue #14): the README's 122-day backtest end to end <= 5 s; an 8760-h optimize <= 2x a
@@ -116,14 +116,15 @@ def stats(values):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="one round instead of --repeat")
+    parser.add_argument("--quick", action="store_true",
+                        help="one round instead of --repeat, without the re-run of an optimized workbook")
     parser.add_argument("--repeat", type=int, default=3, help="rounds (default 3)")
     parser.add_argument("--against", type=Path, help="another checkout (its folder holding alm_sheet/) to time too")
     parser.add_argument("--only", choices=tuple(PARTS), action="append",
                         help="run only these parts (repeatable)")
     args = parser.parse_args(argv)
     rounds = 1 if args.quick else args.repeat
-    parts = args.only or list(PARTS)
+    parts = args.only or ([p for p in PARTS if p != "reoptimize"] if args.quick else list(PARTS))
     trees = [("this", ROOT)] + ([("against", args.against.resolve())] if args.against else [])
     work = Path(tempfile.mkdtemp(prefix="bench-big-"))
     results = {(label, part): [] for label, _ in trees for part in parts}
