@@ -6,7 +6,9 @@ The cell-level logic is in :mod:`alm_sheet.sheetio`; this module only adapts ope
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
+import gc
 import io
 import zipfile
 from pathlib import Path
@@ -24,6 +26,24 @@ REPRODUCIBLE_TIME = (2024, 1, 1, 0, 0, 0)
 
 
 # --------------------------------------------------------------------------- opening
+
+@contextlib.contextmanager
+def gc_paused():
+    """Pause Python's cyclic garbage collector while openpyxl makes or writes many cells.
+
+    Every Cell is a new object, so a big table triggers collection after collection, each one
+    scanning every object of the workbook already in memory: with a year of hours that is a third
+    of the time of loading and writing. openpyxl's cells leave no garbage cycles behind to collect
+    (they are freed by reference counting), and the collector is restored as it was afterwards.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
 
 def open_workbook(path, data_only=False):
     """Load a workbook with openpyxl, turning every way a file can be wrong into an InputError."""
@@ -56,7 +76,8 @@ def open_workbook(path, data_only=False):
     except (zipfile.BadZipFile, EOFError, OSError, NotImplementedError) as exc:
         raise InputError(f"is a corrupt workbook: {exc}", where=label) from None
     try:
-        return openpyxl.load_workbook(path, keep_vba=path.suffix.lower() == ".xlsm", data_only=data_only)
+        with gc_paused():
+            return openpyxl.load_workbook(path, keep_vba=path.suffix.lower() == ".xlsm", data_only=data_only)
     except Exception as exc:  # noqa: BLE001 - openpyxl raises many types for a broken file
         cause = exc
         while cause is not None:  # openpyxl wraps the parser's error in a ValueError
@@ -105,12 +126,14 @@ class OpenpyxlStore:
         return self.wb[sheet].max_row
 
     def read_column(self, sheet, letter, first_row, last_row):
-        ws = self.wb[sheet]
         col = col_index(letter)
         if last_row < first_row:
             return []
-        values = [row[0] for row in ws.iter_rows(min_row=first_row, max_row=last_row, min_col=col, max_col=col,
-                                                 values_only=True)]
+        # Straight from the cell dictionary: iter_rows would create an empty Cell for every gap
+        # (8760 rows × every column read), which costs more than the reading.
+        cells = self.wb[sheet]._cells
+        values = [None if (cell := cells.get((row, col))) is None else cell.value
+                  for row in range(first_row, last_row + 1)]
         if any(isinstance(v, str) and v.startswith("=") for v in values):
             values = self._computed(sheet, letter, first_row, values)
         return values
@@ -134,15 +157,37 @@ class OpenpyxlStore:
     def write_column(self, sheet, letter, first_row, values, number_format=None, formula=False):
         ws = self.wb[sheet]
         col = col_index(letter)
+        with gc_paused():
+            self._write_cells(ws, col, first_row, values, number_format, formula)
+
+    def _write_cells(self, ws, col, first_row, values, number_format, formula):
+        from openpyxl.cell.cell import Cell
+        from openpyxl.styles.cell_style import StyleArray
+
+        cells = ws._cells
+        fmt_id = None  # the number format's index, looked up once per column
         for k, value in enumerate(values):
-            cell = ws.cell(row=first_row + k, column=col)
-            if isinstance(value, np.generic):
-                value = value.item()
-            cell.value = value
-            if isinstance(value, str) and not formula:
-                cell.data_type = "s"  # text stays text, even when it starts with '='
-            if number_format and cell.number_format != number_format:  # a re-run: the style is there
-                cell.number_format = number_format
+            row = first_row + k
+            cell = cells.get((row, col))
+            if cell is None:
+                cell = ws.cell(row=row, column=col)
+            kind = type(value)
+            if (kind is float or kind is int) and type(cell) is Cell:
+                cell._value, cell.data_type = value, "n"  # what the value setter does for a number
+            else:
+                if isinstance(value, np.generic):
+                    value = value.item()
+                cell.value = value
+                if isinstance(value, str) and not formula:
+                    cell.data_type = "s"  # text stays text, even when it starts with '='
+            if number_format:
+                if fmt_id is None:
+                    cell.number_format = number_format
+                    fmt_id = cell._style.numFmtId
+                else:  # what cell.number_format = ... does, without the per-cell lookup
+                    if cell._style is None:
+                        cell._style = StyleArray()
+                    cell._style.numFmtId = fmt_id
 
     def clear(self, sheet, letters, first_row, last_row):
         ws = self.wb[sheet]
@@ -263,7 +308,8 @@ def optimize_workbook(path, out_path=None, solver="cbc", now=None) -> Plan:
         _results_layout(store.wb.create_sheet(C.RESULTS_SHEET))  # deleted by the user: lay it out again
     plan = plan_store(store, solver, now)
     add_result_charts(store.wb, plan.n_hours)
-    save_workbook(store.wb, out_path or path)
+    with gc_paused():  # saving a big table writes every cell: see gc_paused
+        save_workbook(store.wb, out_path or path)
     return plan
 
 
