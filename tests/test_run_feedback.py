@@ -254,3 +254,49 @@ def test_board_sim_room_command_on_a_pty():
         assert proc.wait(10) == 0
     bad = subprocess.run(cmd[:6] + ["--room", "--room-gamma", "0.5"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "room gamma must be < 0" in bad.stderr
+
+
+def test_board_sim_room_without_start_starts_at_the_first_clock_the_pc_sets():
+    """QA2 D1: without --room-start the room began at the wall clock's hour, so a PC setting the
+    board's clock to an earlier hour (run --clock sim) left it frozen while it read "0 min old"."""
+    import signal
+    import subprocess
+
+    cmd = [sys.executable, "-m", "alm_sheet.cli", "board-sim", "--code", "4321", "--room", "--room-t-out", "95",
+           "--room-t-initial", "76"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    # Four hours before the wall clock: a step back the old twin ignored.
+    first = (dt.datetime.now(TZ) - dt.timedelta(hours=4)).replace(minute=0, second=0, microsecond=0, tzinfo=None)
+    try:
+        port = proc.stdout.readline().strip()
+        assert port.startswith("/dev/"), proc.stderr.read()
+        with BoardClient(port) as board:
+            board.push_schedule([20] * 24, code=4321, now=first)
+            st1 = board.read_room(4321, first + dt.timedelta(hours=1))
+            st2 = board.read_room(4321, first + dt.timedelta(hours=2))
+        t1 = next_temperature_f(76.0, 95.0, 20.0, 0.8, -1.5)
+        assert st1.room_temp_f == pytest.approx(t1, abs=0.006)
+        assert st2.room_temp_f == pytest.approx(next_temperature_f(t1, 95.0, 20.0, 0.8, -1.5), abs=0.006)
+        for line in proc.stdout:  # the twin says where the room started
+            if line.startswith("room starts"):
+                assert f"{first:%Y-%m-%d %H:%M:%S} 76.00 °F" in line
+                break
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(10) == 0
+
+
+def test_a_clock_set_back_moves_the_room_time_and_keeps_its_temperature():
+    """A clock set back (a second run from an earlier hour) no longer freezes the room."""
+    from alm_sheet.board.twin import RoomTwin
+
+    room = twin_room(start="2023-08-15T12:00", t_initial=76.0)
+    said = []
+    twin = RoomTwin("/dev/null", room, TZ, say=said.append)
+    twin.observe(12, 0, 0, 20, True)
+    twin.clock_set(6, 0, 0)
+    assert room.now == dt.datetime(2023, 8, 15, 6, tzinfo=TZ) and room.read_f() == 76.0
+    assert "clock set back from 2023-08-15 12:00:00" in said[-1]
+    twin.clock_set(7, 0, 0)  # time passes again at once: one hour at level 20
+    want = next_temperature_f(76.0, kiah().at(dt.datetime(2023, 8, 15, 6, tzinfo=TZ)), 20.0, 0.8, -1.1)
+    assert room.read_f() == pytest.approx(want, abs=1e-9)

@@ -11,7 +11,9 @@ the power that brings the room to ``t_set_f`` by the end of the piece, within 0.
 
 The interface the simulator calls is small and knows nothing of the wire protocol:
 :meth:`RoomModel.advance_to` (a time, the level running until then, relay on/off) and
-:meth:`RoomModel.read_f`. Pure Python + numpy.
+:meth:`RoomModel.read_f`, and :meth:`RoomModel.set_clock` for a clock the PC sets. A room made
+with ``start=None`` waits for that first clock set: it starts there, at ``t_initial_f``.
+Pure Python + numpy.
 """
 
 from __future__ import annotations
@@ -63,13 +65,17 @@ def thermostat_kw(temp_f, drive_f, params: RoomParams, hours: float) -> float:
 
 
 class RoomModel:
-    """The room's state (°F) at a time (aware UTC). ``t_out_at(hour_start_utc)`` gives Tout (°F)."""
+    """The room's state (°F) at a time (aware UTC). ``t_out_at(hour_start_utc)`` gives Tout (°F).
 
-    def __init__(self, params: RoomParams, t_out_at: Callable[[dt.datetime], float], start: dt.datetime,
+    ``start=None``: the room has no time yet (``now`` is None) and does not advance until
+    :meth:`set_clock` gives it one (board-sim with a constant outdoor temperature: the room
+    starts at the first clock the PC sets, whatever the wall clock says)."""
+
+    def __init__(self, params: RoomParams, t_out_at: Callable[[dt.datetime], float], start: Optional[dt.datetime],
                  t_initial_f: float = 74.0):
         self.params = params.check()
         self.t_out_at = t_out_at
-        self.now = start.astimezone(UTC)
+        self.now = start.astimezone(UTC) if start is not None else None
         self.temp_f = float(t_initial_f)
         self.energy_kwh = 0.0
         self.lock = threading.Lock()
@@ -80,7 +86,7 @@ class RoomModel:
         when = when.astimezone(UTC)
         p = self.params
         with self.lock:
-            while self.now < when:
+            while self.now is not None and self.now < when:
                 hour_start = self.now.replace(minute=0, second=0, microsecond=0)
                 piece_end = min(when, hour_start + dt.timedelta(hours=1))
                 hours = (piece_end - self.now).total_seconds() / HOUR_S
@@ -93,6 +99,13 @@ class RoomModel:
                 self.energy_kwh += power * hours
                 self.now = piece_end
             return self.temp_f
+
+    def set_clock(self, when: dt.datetime) -> Optional[dt.datetime]:
+        """The clock was set to ``when`` (not time passing): the room's time becomes ``when`` and
+        its temperature stays. Returns the room's time before (None: it had none yet)."""
+        with self.lock:
+            before, self.now = self.now, when.astimezone(UTC)
+            return before
 
     def read_f(self) -> float:
         """The sensor reading: the room's temperature now (°F)."""

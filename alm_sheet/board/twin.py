@@ -8,7 +8,11 @@ the board's replies back — appending the room-temperature extension
 every state line the board prints and every STATUS reply carry its clock, output level and
 relay, and the room advances from the last such observation to this one at the level that was
 running. The board clock (hh:mm:ss, local time) is mapped onto the room's date by the shortest
-step forward; a clock set back (by up to 12 h) does not rewind the room.
+step (within 12 h). A clock the PC sets (a TIME frame the board acknowledges) moves the room's
+time with it: forward, the room runs the level until then (``--clock sim`` steps this way);
+back, the room's time follows and its temperature stays (it is not rewound, and it is not left
+frozen until the board's clock catches up with it). A room without a start time starts at the
+first clock the PC sets. Any other step back of the board clock is ignored.
 
 This keeps the room out of the C firmware and out of the frame format: a board with a real
 sensor reports the same field, and a protocol rewrite only has to keep the STATUS extension.
@@ -44,15 +48,17 @@ class RoomTwin:
         self.relay_on = False
         self.port = None
         self._lock = threading.Lock()
+        self._pending_time = None  # (h, m, s) of the PC's last TIME frame, applied on the board's ACK
         self._stop = threading.Event()
         self._threads = []
         self._fds = []
 
     # -- the room's clock ---------------------------------------------------------------
     def board_time(self, h: int, m: int, s: int) -> dt.datetime:
-        """The instant (UTC) of board clock h:m:s nearest ahead of the room's time (a step
-        back of up to 12 h stays behind it: ignored by the room)."""
-        local = self.room.now.astimezone(self.tz)
+        """The instant (UTC) of board clock h:m:s nearest the room's time (within 12 h; the
+        wall clock's when the room has no time yet)."""
+        now = self.room.now if self.room.now is not None else dt.datetime.now(dt.timezone.utc)
+        local = now.astimezone(self.tz)
         candidate = local.replace(hour=h, minute=m, second=s, microsecond=0)
         delta = candidate - local
         if delta < -dt.timedelta(hours=12):
@@ -69,10 +75,34 @@ class RoomTwin:
             before = self.room.now
             temp = self.room.advance_to(when, self.level, self.relay_on)
             self.level, self.relay_on = int(level), bool(relay_on)
-        if self.say and when > before:
+        if self.say and before is not None and when > before:
             local = when.astimezone(self.tz)
             self.say(f"room {local:%Y-%m-%d %H:%M:%S} {temp:.2f} °F; board level {level} "
                      f"relay {'on' if relay_on else 'off'}")
+
+    def clock_set(self, h: int, m: int, s: int):
+        """The PC set the board's clock to h:m:s: forward, time passed (advance the room at the
+        level running); back, or the room's first time, the room's time follows (temperature kept)."""
+        with self._lock:
+            when = self.board_time(h, m, s)
+            before = self.room.now
+            if before is not None and when >= before:
+                temp = self.room.advance_to(when, self.level, self.relay_on)
+            else:
+                self.room.set_clock(when)
+                temp = self.room.read_f()
+        if self.say:
+            local = when.astimezone(self.tz)
+            if before is None:
+                what = "starts"
+            elif when < before:
+                what = (f"clock set back from {before.astimezone(self.tz):%Y-%m-%d %H:%M:%S}: the room's time "
+                        f"follows, temperature kept,")
+            elif when == before:
+                return
+            else:
+                what = "clock set forward:"
+            self.say(f"room {what} {local:%Y-%m-%d %H:%M:%S} {temp:.2f} °F")
 
     def on_line(self, line: str):
         """A state line of the board (``sim.VirtualBoard`` passes each one)."""
@@ -96,6 +126,7 @@ class RoomTwin:
         return self
 
     def _to_board(self):
+        decoder = P.FrameDecoder()
         while not self._stop.is_set():
             ready, _, _ = select.select([self._master], [], [], 0.1)
             if ready:
@@ -104,6 +135,9 @@ class RoomTwin:
                     os.write(self._board_fd, data)
                 except OSError:
                     return
+                for frame in decoder.feed(data):  # watch for the PC setting the board's clock
+                    if frame.kind == P.CMD_TIME and len(frame.payload) == 3:
+                        self._pending_time = tuple(frame.payload)
 
     def _to_pc(self):
         decoder = P.FrameDecoder()
@@ -117,6 +151,9 @@ class RoomTwin:
                 return
             for frame in decoder.feed(data):
                 payload = frame.payload
+                if frame.kind == P.CMD_TIME | P.REPLY_ACK and self._pending_time is not None:
+                    pending, self._pending_time = self._pending_time, None
+                    self.clock_set(*pending)
                 if frame.kind == P.CMD_STATUS | P.REPLY_ACK and len(payload) >= P.STATUS_LEN:
                     st = P.Status.from_payload(payload)
                     self.observe(st.hour, st.minute, st.second, st.output_level, st.mode == "optimized")

@@ -281,7 +281,7 @@ def room_from_args(args):
         raise InputError("--room-weather needs --room-start (the date and hour the board's clock starts at)",
                          where="--room-start")
     else:
-        start = dt.datetime.now(tz).replace(minute=0, second=0, microsecond=0)
+        start = None  # a constant outdoor temperature: the room starts at the first clock the PC sets
     if args.room_weather:
         from ..service.inputs import Outdoor
         from ..weather import read_weather
@@ -364,7 +364,8 @@ def register(subparsers):
     room.add_argument("--room-weather", metavar="FILE.csv", help="tidy weather CSV (timestamp,station,temp_F)")
     room.add_argument("--room-station", help="station in --room-weather")
     room.add_argument("--room-t-out", type=float, help="constant outdoor temperature, °F (default 85)")
-    room.add_argument("--room-start", help="date-time the board's clock starts at, ISO 8601 (local without offset)")
+    room.add_argument("--room-start", help="date-time the board's clock starts at, ISO 8601 (local without offset); "
+                           "default: the first clock the PC sets")
     room.add_argument("--room-tz", default="America/Chicago", help="time zone of the board's clock (default "
                                                                   "America/Chicago)")
     room.add_argument("--room-sensor-age", type=int, default=0, metavar="MIN",
