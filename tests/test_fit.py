@@ -450,7 +450,9 @@ def test_a_model_worse_than_persistence_on_the_held_out_week_is_poor(tmp_path, r
     log = write_tidy(tmp_path / "changed.csv", *columns)
     code, out, err = run_cli("fit", log, "-o", tmp_path / "changed.xlsx")
     assert code == 0, err
-    assert "warning" not in err and "quality: poor" in out
+    # no identification warning (the template's 20 kW Pmax against the 3.5 kW log is warned about)
+    assert [line for line in err.splitlines() if "warning" in line and "p_max_kw" not in line] == []
+    assert "quality: poor" in out
     wb = openpyxl.load_workbook(tmp_path / "changed.xlsx")
     assert _value(wb, "fit_quality") == "poor"
     assert _value(wb, "fit_rmse_24h_f") > _value(wb, "fit_rmse_24h_persistence_f")
@@ -529,3 +531,78 @@ def test_a_log_where_the_ac_never_ran_is_fitted_with_warnings_and_leaves_the_inp
     assert _value(wb, "fit_quality") == "weak" and _value(wb, "fit_gamma_f_per_kw") == 0.0
     code, _, err = run_cli("optimize", book)
     assert code == 0, err
+
+
+def test_rated_kw_becomes_the_workbooks_pmax_and_a_disagreeing_pmax_is_warned(tmp_path, run_cli, home):
+    """QA2 D2: γ is per kW of the unit the log was measured on; the workbook's Pmax must be it."""
+    from alm_sheet.workbook import read_workbook
+
+    times, measured, t_out, power, runtime = home
+    runtime_log = write_tidy(tmp_path / "rt.csv", times, measured, t_out, power, runtime, "cool_runtime_s")
+    code, _, err = run_cli("fit", runtime_log, "--rated-kw", RATED_KW, "-o", tmp_path / "m.xlsx")
+    assert code == 0, err
+    assert "p_max_kw set to --rated-kw 3.5 kW (was 20 kW)" in err
+    settings, _, _ = read_workbook(tmp_path / "m.xlsx")
+    assert settings.p_max_kw == RATED_KW
+    # ac_power_kw and no --rated-kw: the 20 kW template Pmax is far from the 3.5 kW unit of the log
+    power_log = write_tidy(tmp_path / "p.csv", times, measured, t_out, power)
+    code, _, err = run_cli("fit", power_log, "-o", tmp_path / "p.xlsx")
+    assert code == 0, err
+    assert "warning: the log's power never exceeds 3.50 kW" in err and "p_max_kw 20 kW (Inputs!B" in err
+    assert read_workbook(tmp_path / "p.xlsx")[0].p_max_kw == 20.0
+    # --rated-kw with a log in kW: it does not scale the log (said), and is still the unit's Pmax
+    code, out, err = run_cli("fit", power_log, "--rated-kw", "7", "-o", tmp_path / "p7.xlsx")
+    assert code == 0, err
+    assert "p.csv gives ac_power_kw: --rated-kw 7 does not scale it" in err
+    assert read_workbook(tmp_path / "p7.xlsx")[0].p_max_kw == 7.0
+
+
+def test_per_hour_heat_gain_cells_are_warned_or_cleared(tmp_path, run_cli, home):
+    """QA2 D3: filled Hourly heat_gain_hourly_f cells override the fitted constant g."""
+    from alm_sheet.workbook import read_workbook
+
+    book = tmp_path / "hg.xlsx"
+    run_cli("new", book)
+    wb = openpyxl.load_workbook(book)
+    ws, ref = _named(wb, "heat_gain_hourly_f")
+    col = "".join(c for c in ref.split(":")[0] if c.isalpha())
+    for r in range(4, 4 + 48):
+        ws[f"{col}{r}"] = 5.0
+    wb.save(book)
+    log = write_tidy(tmp_path / "home.csv", *home[:4])
+    code, _, err = run_cli("fit", log, "--into", book, "-o", tmp_path / "kept.xlsx")
+    assert code == 0, err
+    assert f"warning: 48 per-hour heat gain cell(s) Hourly!{col}4:{col}51 (heat_gain_hourly_f) override" in err
+    assert read_workbook(tmp_path / "kept.xlsx")[1].heat_gain_f[0] == 5.0  # left as they were
+    code, _, err = run_cli("fit", log, "--into", book, "-o", tmp_path / "cleared.xlsx", "--clear-hourly-gain")
+    assert code == 0, err
+    assert "cleared 48 per-hour heat gain cell(s)" in err
+    settings, hourly, _ = read_workbook(tmp_path / "cleared.xlsx")
+    assert hourly.heat_gain_f is None  # no per-hour override left: the fitted constant g everywhere
+    assert settings.heat_gain_f == pytest.approx(_value(openpyxl.load_workbook(tmp_path / "cleared.xlsx"),
+                                                        "fit_heat_gain_f"))
+
+
+def test_fit_messages_name_the_fitted_span_hours_and_refuse_output_equal_to_into(tmp_path, run_cli, home):
+    """QA2 D14: the span printed is the one fitted, a short log names hours, no doubled option
+    names, -o equal to --into refused, logs far apart warned."""
+    log = write_tidy(tmp_path / "home.csv", *home[:4])
+    code, out, err = run_cli("fit", log)
+    assert code == 0, err
+    # 28 days from 2023-07-01 05:00 UTC, the last 7 held out
+    assert "(2023-07-01 05:00 to 2023-07-22 05:00 UTC; 2023-07-22 05:00 to 2023-07-29 05:00 held out;" in out
+    code, _, err = run_cli("fit", log, "--holdout-days", "-1")
+    assert code == 2 and err.count("--holdout-days") == 1, err
+    times, measured, t_out, power, _ = home
+    short = write_tidy(tmp_path / "short.csv", times[:12 * 30], measured[:12 * 30], t_out[:12 * 30], power[:12 * 30])
+    code, _, err = run_cli("fit", short, "--holdout-days", "0.3")
+    assert code == 2 and "held-out tail of 7 hours (0.30 days)" in err, err
+    book = tmp_path / "b.xlsx"
+    run_cli("new", book)
+    before = book.read_bytes()
+    code, _, err = run_cli("fit", log, "--into", book, "-o", book)
+    assert code == 2 and "is the --into workbook itself" in err and book.read_bytes() == before
+    late = [t + dt.timedelta(days=400) for t in times]
+    later = write_tidy(tmp_path / "later.csv", late, measured, t_out, power)
+    code, _, err = run_cli("fit", log, later)
+    assert code == 0 and "later.csv starts 372 days after" in err, err

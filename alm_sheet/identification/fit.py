@@ -70,7 +70,11 @@ def read_log(path, tz=None, rated_kw=None) -> Readings:
     with open(path, "rb") as fh:
         head = fh.read(64)
     if runlog.looks_like(head):
-        return runlog.read_run_log(path, label)
+        readings = runlog.read_run_log(path, label)
+        if rated_kw is not None:
+            readings.notes.append(f"{label} is a run log (power in kW): --rated-kw {rated_kw:g} does not scale it "
+                                  f"(it is only written as the workbook's p_max_kw)")
+        return readings
     try:
         text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -100,11 +104,30 @@ def fit_logs(paths, tz=None, rated_kw=None, holdout_days=None) -> FitReport:
     """Read, aggregate, fit and score (see the module docstring)."""
     check_zone(tz)
     if rated_kw is not None and not (math.isfinite(rated_kw) and rated_kw > 0):
-        raise InputError(f"--rated-kw must be a positive number of kW, got {rated_kw:g}", where="--rated-kw")
+        raise InputError(f"must be a positive number of kW, got {rated_kw:g}", where="--rated-kw")
     if holdout_days is not None and not (math.isfinite(holdout_days) and holdout_days >= 0):
-        raise InputError(f"--holdout-days must be 0 or more, got {holdout_days:g}", where="--holdout-days")
-    readings = combine([read_log(p, tz, rated_kw) for p in paths])
-    return fit_readings(readings, holdout_days, sources=tuple(str(p) for p in paths))
+        raise InputError(f"must be 0 or more days, got {holdout_days:g}", where="--holdout-days")
+    parts = [read_log(p, tz, rated_kw) for p in paths]
+    readings = combine(parts)
+    report = fit_readings(readings, holdout_days, sources=tuple(str(p) for p in paths))
+    report.warnings.extend(log_gap_warnings(parts))
+    return report
+
+
+MAX_LOG_GAP_DAYS = 14.0  # logs further apart than this are probably not one home in one season
+
+
+def log_gap_warnings(parts) -> list:
+    """A warning for each pair of consecutive logs more than :data:`MAX_LOG_GAP_DAYS` apart: they
+    are fitted as one model, which is right only for the same home in the same condition."""
+    parts = sorted(parts, key=lambda p: p.time_s[0])
+    out = []
+    for prev, nxt in zip(parts, parts[1:]):
+        gap_days = (nxt.time_s[0] - prev.time_s[-1]) / 86400.0
+        if gap_days > MAX_LOG_GAP_DAYS:
+            out.append(f"{nxt.source} starts {gap_days:.0f} days after {prev.source} ends: both are fitted as one "
+                       f"home with one model (fit them separately if they are not the same home and season)")
+    return out
 
 
 def fit_readings(readings: Readings, holdout_days=None, sources=(), iterations=EFFECT_ITERATIONS) -> FitReport:
@@ -139,7 +162,8 @@ def fit_hourly_log(hourly: HourlyLog, holdout_days=None, sources=(), notes=()) -
     test[:split] = False
     n_train = int(np.count_nonzero(train))
     if holdout_h and n_train < MIN_HOURS:
-        raise InputError(f"too short for a held-out tail of {holdout_days:g} days: {n_train} usable hours are left to "
+        tail = f"{holdout_days:g} days" if holdout_h % 24 == 0 else f"{holdout_h} hours ({holdout_days:.2f} days)"
+        raise InputError(f"too short for a held-out tail of {tail}: {n_train} usable hours are left to "
                          f"fit, at least {MIN_HOURS} are needed (lower --holdout-days)", where=where)
     in_sample = holdout_h == 0 or not test.any()
     temp, t_out, power = hourly.temp_f, hourly.t_out_f, hourly.power_kw
@@ -189,11 +213,16 @@ def format_report(report: FitReport) -> str:
     """The text ``alm-sheet fit`` prints."""
     m = report.model
     h = report.hourly
-    first = dt.datetime.fromtimestamp(float(h.hour_s[0]), dt.timezone.utc)
-    last = dt.datetime.fromtimestamp(float(h.hour_s[-1]), dt.timezone.utc)
+    def utc(k):
+        return dt.datetime.fromtimestamp(float(h.hour_s[k]), dt.timezone.utc)
+
+    # The span fitted: its last transition ends at hour split − 1, where the held-out tail starts.
+    end = h.n_hours - 1 if report.in_sample else max(report.split - 1, 0)
     segments = len(h.segment_starts()) + 1
-    lines = [f"fit: {m.n_hours} hourly transitions fitted ({first:%Y-%m-%d %H:%M} to {last:%Y-%m-%d %H:%M} UTC, "
-             f"{segments} segment{'s' if segments > 1 else ''}), residual σ {m.sigma_f:.3f} °F",
+    held = "" if report.in_sample else (f"; {utc(end):%Y-%m-%d %H:%M} to {utc(h.n_hours - 1):%Y-%m-%d %H:%M}"
+                                        f" held out")
+    lines = [f"fit: {m.n_hours} hourly transitions fitted ({utc(0):%Y-%m-%d %H:%M} to {utc(end):%Y-%m-%d %H:%M} UTC"
+             f"{held}; log of {segments} segment{'s' if segments > 1 else ''}), residual σ {m.sigma_f:.3f} °F",
              f"  room sensor noise {m.sensor_noise_f:.3f} °F (estimated from the residuals, compensated for)",
              "  parameter                value      95 % interval (delta method)"]
     for name, label, unit, fmt in _LABELS:

@@ -76,6 +76,11 @@ def write_inputs(wb, report: FitReport, label):
         wb[sheet][f"{letter}{row}"].value = float(value)
 
 
+def cell_of(wb, name, label):
+    """(sheet, column letter, row) of the cell a defined name points at; InputError naming ``label``."""
+    return _cell_of(wb, name, label)
+
+
 def _cell_of(wb, name, label):
     defn = wb.defined_names.get(name)
     parsed = parse_ref(defn.attr_text) if defn is not None else None

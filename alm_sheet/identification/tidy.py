@@ -75,4 +75,8 @@ def read_tidy_csv(text: str, source: str, rated_kw=None) -> Readings:
                         line=np.array(lines, dtype=np.int64))
     if power_col == "cool_runtime_s":
         return finish(readings, runtime_s=np.array(power, dtype=float), rated_kw=rated_kw)
-    return finish(readings)
+    readings = finish(readings)
+    if rated_kw is not None:
+        readings.notes.append(f"{source} gives ac_power_kw: --rated-kw {rated_kw:g} does not scale it "
+                              f"(it is only written as the workbook's p_max_kw)")
+    return readings
