@@ -300,3 +300,68 @@ def test_a_clock_set_back_moves_the_room_time_and_keeps_its_temperature():
     twin.clock_set(7, 0, 0)  # time passes again at once: one hour at level 20
     want = next_temperature_f(76.0, kiah().at(dt.datetime(2023, 8, 15, 6, tzinfo=TZ)), 20.0, 0.8, -1.1)
     assert room.read_f() == pytest.approx(want, abs=1e-9)
+
+
+def test_an_executable_script_is_a_command_and_a_source_that_can_never_work_is_refused(tmp, run_cli):
+    """QA2 D4/D5: `--room-temp ./read_temp.sh` runs the script (it was read as a CSV and never
+    measured); a CSV with a wrong header or a command that does not exist is exit 2 at start."""
+    script = tmp / "read_temp.sh"
+    script.write_text("#!/bin/sh\necho '73.4 F'\n")
+    script.chmod(0o755)
+    wrong = tmp / "wrongcols.csv"
+    wrong.write_text("time,temperature\n2023-08-15T05:55:00-05:00,74.0\n")
+    with VirtualBoard(code=4321) as vb:
+        code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--once", "--t-out", "90",
+                                       "--room-temp", script))
+        assert code == 0, err
+        rows, _, _ = log_rows(tmp)
+        assert [(r["room_temp_source"], r["room_temp_measured_f"]) for r in rows] == [("command", 73.4)]
+        for bad, words in ((wrong, f"{wrong}: line 1: needs the columns timestamp and temp_f"),
+                           ("nonexistent_cmd_xyz --now", "--room-temp: the command 'nonexistent_cmd_xyz' is not found")):
+            code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T07:00", "--once", "--t-out", "90",
+                                           "--room-temp", bad))
+            assert code == 2 and words in err and len(err.strip().splitlines()) == 1, err
+        # a file not there yet (the logger has not started) stays an hourly fallback
+        code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T07:00", "--once", "--t-out", "90",
+                                       "--room-temp", tmp / "later.csv"))
+        assert code == 0, err
+    rows, _, _ = log_rows(tmp)
+    assert [r["room_temp_source"] for r in rows] == ["command", "model"]
+
+
+def test_a_timed_out_command_is_killed_with_its_children(tmp):
+    """QA2 D16: the whole process group goes on a timeout, not only the shell."""
+    import os
+    import time
+
+    from alm_sheet.service.inputs import CommandRoomTemp, RoomReadError
+
+    pid_file = tmp / "child.pid"
+    source = CommandRoomTemp(f"sh -c 'sleep 30 & echo $! > {pid_file}; wait'")
+    source.TIMEOUT_S = 1.0
+    with pytest.raises(RoomReadError, match="did not answer within 1 s"):
+        source.read(dt.datetime.now(dt.timezone.utc))
+    pid = int(pid_file.read_text())
+    for _ in range(50):  # the kill is immediate; the zombie is reaped by init
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            break
+        with open(f"/proc/{pid}/stat") as fh:
+            if fh.read().split()[2] == "Z":
+                break
+        time.sleep(0.05)
+    else:
+        os.kill(pid, 9)
+        pytest.fail("the command's child was left running")
+
+
+def test_a_stale_implausible_reading_says_both():
+    """QA2 D10: an implausible reading that is also old names both."""
+    from alm_sheet.service.inputs import RoomReading, check_reading
+
+    now = dt.datetime(2023, 8, 15, 14, tzinfo=dt.timezone.utc)
+    old = RoomReading(250.0, now - dt.timedelta(minutes=65), "file")
+    assert check_reading(old, now, 1800).startswith("stale (65 min old) and implausible file reading 250 °F")
+    fresh = RoomReading(250.0, now - dt.timedelta(minutes=5), "file")
+    assert check_reading(fresh, now, 1800).startswith("implausible file reading 250 °F")

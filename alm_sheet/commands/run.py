@@ -255,7 +255,7 @@ def cmd_run(args):
     if args.room_temp:
         from ..service.inputs import room_source
 
-        room = room_source(args.room_temp)
+        room = room_source(args.room_temp).check()  # a source that can never work: exit 2 now
     if not args.room_max_age > 0:
         raise InputError(f"--room-max-age must be > 0 minutes, got {args.room_max_age:g}", where="--room-max-age")
     if not 0 < args.adapt_forgetting <= 1 or args.adapt_min_hours < 1:

@@ -230,6 +230,20 @@ class FileRoomTemp:
     def describe(self):
         return str(self.path)
 
+    def check(self):
+        """Refuse at start (InputError, exit 2) a file that exists but can never give a reading (a
+        header without timestamp and temp_f); a file not there yet stays an hourly fallback."""
+        from ..errors import InputError
+
+        try:
+            self._load()
+        except RoomReadError as exc:
+            if self.path.exists():
+                raise InputError(str(exc).removeprefix(f"{self.path}:1: "), where=f"{self.path}: line 1") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"cannot be read as a CSV ({exc})", where=str(self.path)) from None
+        return self
+
     def _load(self):
         import csv
 
@@ -276,41 +290,77 @@ class CommandRoomTemp:
     source = "command"
     TIMEOUT_S = 10.0
 
-    def __init__(self, command: str):
+    def __init__(self, command: str, argv=None):
         import shlex
 
         self.command = command
-        self.argv = shlex.split(command)
+        self.argv = list(argv) if argv is not None else shlex.split(command)
 
     def describe(self):
         return self.command
 
+    def check(self):
+        """Refuse at start (InputError, exit 2) a command that cannot be run at all: empty, or a
+        program that is neither on PATH nor an executable file."""
+        import shutil
+
+        from ..errors import InputError
+
+        if not self.argv:
+            raise InputError("is empty: give a file or a command", where="--room-temp")
+        program = self.argv[0]
+        if shutil.which(program) is None:
+            why = "is not executable" if Path(program).is_file() else "is not found (not a file, not on PATH)"
+            raise InputError(f"the command {program!r} {why}", where="--room-temp")
+        return self
+
     def read(self, now: dt.datetime) -> RoomReading:
+        import os
+        import signal
         import subprocess
 
         try:
-            proc = subprocess.run(self.argv, capture_output=True, text=True, timeout=self.TIMEOUT_S)
+            # Its own session: on a timeout the whole process group goes, not only the shell
+            # (a wrapper's `sleep` or `mosquitto_sub` would otherwise be left running every hour).
+            proc = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                    start_new_session=True)
         except FileNotFoundError:
             raise RoomReadError(f"command not found: {self.argv[0]}") from None
+        except PermissionError:
+            raise RoomReadError(f"{self.argv[0]} is not executable") from None
+        try:
+            stdout, stderr = proc.communicate(timeout=self.TIMEOUT_S)
         except subprocess.TimeoutExpired:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.communicate()
             raise RoomReadError(f"{self.argv[0]} did not answer within {self.TIMEOUT_S:g} s") from None
         if proc.returncode != 0:
-            last = (proc.stderr.strip().splitlines() or [""])[-1]
+            last = (stderr.strip().splitlines() or [""])[-1]
             raise RoomReadError(f"{self.argv[0]} exited with {proc.returncode}" + (f": {last}" if last else ""))
-        words = proc.stdout.split()
+        words = stdout.split()
         try:
             temp = float(words[0])
         except (IndexError, ValueError):
-            raise RoomReadError(f"{self.argv[0]} printed {proc.stdout.strip()[:40]!r}, not a temperature in °F") \
+            raise RoomReadError(f"{self.argv[0]} printed {stdout.strip()[:40]!r}, not a temperature in °F") \
                 from None
         return RoomReading(temp, now.astimezone(dt.timezone.utc), self.source)
 
 
 def room_source(text: str):
-    """``--room-temp FILE|CMD``: an existing file or a name ending in .csv is a file; anything
-    else is a command (split like a shell line, run without a shell)."""
+    """``--room-temp FILE|CMD``: a name ending in .csv, or an existing file that is not
+    executable, is a file; an existing executable file (``./read_temp.sh``) is run as a command
+    (no arguments); anything else is a command (split like a shell line, run without a shell)."""
+    import os
+
     path = Path(text)
-    if path.suffix.lower() == ".csv" or path.is_file():
+    if path.suffix.lower() == ".csv":
+        return FileRoomTemp(path)
+    if path.is_file():
+        if os.access(path, os.X_OK):
+            return CommandRoomTemp(text, argv=[str(path if path.is_absolute() or "/" in text else f"./{text}")])
         return FileRoomTemp(path)
     return CommandRoomTemp(text)
 
@@ -320,7 +370,9 @@ def check_reading(reading: RoomReading, now: dt.datetime, max_age_s: float):
     age_s = (now.astimezone(dt.timezone.utc) - reading.taken).total_seconds()
     lo, hi = ROOM_PLAUSIBLE_F
     if not lo <= reading.temp_f <= hi:
-        return f"implausible {reading.source} reading {reading.temp_f:g} °F (outside {lo:g}..{hi:g})"
+        # stale as well: say so, it tells that the logger stopped after its last (bad) reading
+        stale = f"stale ({age_s / 60:.0f} min old) and " if age_s > max_age_s else ""
+        return f"{stale}implausible {reading.source} reading {reading.temp_f:g} °F (outside {lo:g}..{hi:g})"
     if age_s > max_age_s:
         return f"stale {reading.source} reading {reading.temp_f:.2f} °F ({age_s / 60:.0f} min old, limit " \
                f"{max_age_s / 60:.0f} min)"
