@@ -70,7 +70,7 @@ STEP_COLUMNS = (
     ("board_level", "INTEGER", "Board level (status)", "0"),
     ("board_mode", "TEXT", "Board mode", "@"),
     ("cost_hour_usd", "REAL", "Cost of the hour ($)", "0.0000"),
-    ("cost_so_far_usd", "REAL", "Cost so far, hours run ($)", "0.0000"),
+    ("cost_so_far_usd", "REAL", "Cost at the price used so far, hours run ($)", "0.0000"),
     ("discomfort_hour_f_h", "REAL", "Discomfort (°F·h)", "0.000"),
     ("discomfort_so_far_f_h", "REAL", "Discomfort so far, hours run (°F·h)", "0.000"),
     ("events", "TEXT", "Events", "@"),
@@ -282,7 +282,8 @@ class RunLog:
             "coalesce(sum(cost_settled_usd IS NOT NULL), 0) AS settled_h, "
             "coalesce(sum(CASE WHEN cost_settled_usd IS NULL THEN cost_hour_usd END), 0) AS estimate, "
             "coalesce(sum(cost_settled_usd IS NULL), 0) AS estimate_h, "
-            "coalesce(sum(power_sent_kw IS NULL), 0) AS power_estimated_h, count(*) AS run_h "
+            "coalesce(sum(power_sent_kw IS NULL), 0) AS power_estimated_h, count(*) AS run_h, "
+            "coalesce(sum(cost_hour_usd), 0) AS price_used "
             "FROM steps WHERE kind = 'step'").fetchone()
         missed = self.conn.execute("SELECT count(*) FROM steps WHERE kind = 'missed'").fetchone()[0]
         return {**dict(r), "missed_h": missed}
@@ -365,34 +366,58 @@ def settings_json(settings: Settings) -> str:
 
 # ------------------------------------------------------------------------------- report
 
+def hours_text(n, what="hour") -> str:
+    """'1 hour', '3 hours'."""
+    return f"{n} {what}{'' if n == 1 else 's'}"
+
+
 def so_far_text(cost_usd, hours_run, hours_missed) -> str:
-    """'cost so far $X over N hours run; M hours missed (cost unknown)' (the last part only
-    when some hour was missed): the total never hides the hours it does not cover."""
-    text = f"cost so far ${cost_usd or 0.0:.4f} over {hours_run} hours run"
+    """'cost at the price used $X over N hours run; M hours missed (cost unknown)' (the last part
+    only when some hour was missed): the total never hides the hours it does not cover."""
+    text = f"cost at the price used ${cost_usd or 0.0:.4f} over {hours_text(hours_run)} run"
     if hours_missed:
-        text += f"; {hours_missed} hours missed (cost unknown)"
+        text += f"; {hours_text(hours_missed)} missed (cost unknown)"
     return text
 
 
-def headline_text(summary: dict) -> str:
-    """The run's cost headline: settled cost once the RT price is known, the rest labelled as an
-    estimate, e.g. 'cost so far $20.8412 over 24 hours run: $19.9012 settled at RT (23 h) +
-    $0.9400 estimated at the price used (1 h not settled yet); 2 hours missed (cost unknown)'."""
+def headline_text(summary: dict, console: bool = False) -> str:
+    """The run's cost headline. Two totals, each with one name everywhere:
+
+    - **cost settled + estimated**: settled at RT once the RT price is known, the hours not
+      settled yet at the price used (the best estimate of the bill; it can go down when an
+      hour settles lower than estimated);
+    - **cost at the price used**: Σ price used × power (``cost_so_far_usd``, the Run sheet's
+      column; it never goes down while the AC runs at non-negative prices).
+
+    ``console=False`` (run-report's "In short"), e.g. 'cost settled + estimated $20.8412 over 24
+    hours run: $19.9012 settled at RT (23 h) + $0.9400 estimated at the price used (1 h not
+    settled yet); cost at the price used $21.0021; 2 hours missed (cost unknown)'.
+    ``console=True`` (each hour's line) leads with the cost at the price used, so the first
+    figure of the line never drops, then the settled + estimated total with its parts."""
     s = summary
     total = s["settled"] + s["estimate"]
-    text = f"cost so far ${total:.4f} over {s['run_h']} hours run"
-    if s["run_h"]:
-        parts = []
-        if s["settled_h"]:
-            parts.append(f"${s['settled']:.4f} settled at RT ({s['settled_h']} h)")
-        if s["estimate_h"]:
-            parts.append(f"${s['estimate']:.4f} estimated at the price used ({s['estimate_h']} h not settled yet)")
-        text += ": " + " + ".join(parts)
+    parts = []
+    if s["settled_h"]:
+        parts.append(f"${s['settled']:.4f} settled at RT ({s['settled_h']} h)")
+    if s["estimate_h"]:
+        parts.append(f"${s['estimate']:.4f} estimated at the price used ({s['estimate_h']} h not settled yet)")
+    run = f"over {hours_text(s['run_h'])} run"
+    used = s.get("price_used")
+    if console and used is not None:
+        text = f"cost at the price used ${used:.4f} {run}; cost settled + estimated ${total:.4f}"
+        if parts:
+            text += " (" + " + ".join(parts) + ")"
+    else:
+        text = f"cost settled + estimated ${total:.4f} {run}"
+        if parts:
+            text += ": " + " + ".join(parts)
+        if used is not None and s["run_h"]:
+            text += f"; cost at the price used ${used:.4f}"
     if s["power_estimated_h"]:
         text += f"; {s['power_estimated_h']} h with no push acknowledged (the power the board ran on its own " \
                 "is an estimate)"
     if s["missed_h"]:
-        text += f"; {s['missed_h']} hours missed (cost unknown)"
+        text += f"; {hours_text(s['missed_h'])} missed (cost unknown)"
     return text
 
 
@@ -515,7 +540,10 @@ def write_report(log_path, target, now=None):
         ("Hours missed (service not running; cost and discomfort unknown)", missed, "h"),
         ("Hours with the plan acknowledged by the board", len(acked), "h"),
         ("Events (failures and notices)", len(events), ""),
-        ("Cost so far, hours run (Σ price used × power of the level sent, else of the estimate)", cost, "$"),
+        ("Cost at the price used, hours run (Σ price used × power of the level sent, else of the estimate)", cost,
+         "$"),
+        ("Cost settled + estimated, hours run (settled at RT + estimate at the price used)",
+         costs["settled"] + costs["estimate"], "$"),
         ("Cost at settled RT prices, hours settled", costs["settled"], "$"),
         ("Hours settled at RT", costs["settled_h"], "h"),
         ("Estimate at the price used, hours not settled yet", costs["estimate"], "$"),

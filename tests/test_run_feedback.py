@@ -132,6 +132,8 @@ def test_room_temp_command(tmp, run_cli):
         assert code == 0, err
     rows, events, _ = log_rows(tmp)
     assert [(r["room_temp_source"], r["room_temp_measured_f"]) for r in rows] == [("command", 76.25), ("model", None)]
+    # QA2 D9: a model hour's line shows start -> end as a measured one does, not the end alone
+    assert f"room {rows[1]['temp_start_f']:.2f} °F predicted (model) -> {rows[1]['temp_end_f']:.2f} °F" in out
     assert [e["message"] for e in events if e["kind"] == "room"] == [
         f"no reading ({sys.executable} exited with 3); the model's prediction is used"]
 

@@ -52,9 +52,10 @@ def step_rows(tmp):
 
 def test_local_file_once_and_missed_hours(tmp, run_cli):
     with VirtualBoard(code=4321) as vb:
-        for _ in range(2):
+        for n in (1, 2):
             code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T06:00", "--once"))
             assert code == 0, err
+            assert f"over {n} hour{'s' if n > 1 else ''} run;" in out  # QA2 D6: "1 hour", not "1 hours"
         # Restarted three hours later: 08:00..10:00 were not run; they are logged as missed, not lost.
         code, out, err = run_cli(*args(tmp, vb.port, "--start", "2023-08-15T11:00", "--once"))
         assert code == 0, err
@@ -82,17 +83,23 @@ def test_local_file_once_and_missed_hours(tmp, run_cli):
     assert [r["cost_settled_usd"] is not None for r in steps] == [True, True, False]
     assert settled == pytest.approx(sum(r["cost_settled_usd"] for r in steps[:2]))
     estimate = steps[2]["cost_hour_usd"]
-    headline = (f"cost so far ${settled + estimate:.4f} over 3 hours run: ${settled:.4f} settled at RT (2 h) + "
-                f"${estimate:.4f} estimated at the price used (1 h not settled yet); 3 hours missed (cost unknown)")
-    assert headline in out
+    parts = f"${settled:.4f} settled at RT (2 h) + ${estimate:.4f} estimated at the price used (1 h not settled yet)"
+    headline = (f"cost settled + estimated ${settled + estimate:.4f} over 3 hours run: {parts}; cost at the price "
+                f"used ${run_cost:.4f}; 3 hours missed (cost unknown)")
+    # QA2 D6: the console line leads with the total that never drops (the price used), then the
+    # settled + estimated total by that name
+    assert (f"cost at the price used ${run_cost:.4f} over 3 hours run; cost settled + estimated "
+            f"${settled + estimate:.4f} ({parts}); 3 hours missed (cost unknown)") in out
     code, out, err = run_cli("run-report", tmp / "run.sqlite", "-o", tmp / "report.xlsx")
     assert code == 0, err
     assert out.strip().endswith(headline)
     ws = openpyxl.load_workbook(tmp / "report.xlsx")["Run"]
-    summary = {ws.cell(i, 1).value: ws.cell(i, 2).value for i in range(3, 24) if ws.cell(i, 1).value}
+    summary = {ws.cell(i, 1).value: ws.cell(i, 2).value for i in range(3, 26) if ws.cell(i, 1).value}
     assert summary["Hours missed (service not running; cost and discomfort unknown)"] == 3
-    assert summary["Cost so far, hours run (Σ price used × power of the level sent, else of the estimate)"] == \
-        pytest.approx(run_cost)
+    assert summary["Cost at the price used, hours run (Σ price used × power of the level sent, else of the "
+                   "estimate)"] == pytest.approx(run_cost)
+    assert summary["Cost settled + estimated, hours run (settled at RT + estimate at the price used)"] == \
+        pytest.approx(settled + estimate)
     assert summary["Cost at settled RT prices, hours settled"] == pytest.approx(settled)
     assert summary["In short"] == headline
     header = next(i for i in range(1, 40) if ws.cell(i, 1).value == "Hour start (UTC)")

@@ -94,13 +94,15 @@ def format_row(row: dict, tz=None, counts=None) -> str:
     source = row.get("room_temp_source")
     if row.get("room_temp_measured_f") is not None:
         parts.append(f"room {row['room_temp_measured_f']:.2f} °F measured ({source}) -> {row['temp_end_f']:.2f} °F")
+    elif row.get("temp_start_f") is not None:  # start -> end, as for a measured hour
+        parts.append(f"room {row['temp_start_f']:.2f} °F predicted (model) -> {row['temp_end_f']:.2f} °F")
     else:
         parts.append(f"room {row['temp_end_f']:.2f} °F")
     if isinstance(counts, dict):
-        parts.append(headline_text(counts))
+        parts.append(headline_text(counts, console=True))
     else:
         parts.append(so_far_text(row["cost_so_far_usd"], *counts) if counts is not None
-                     else f"cost so far ${row['cost_so_far_usd']:.4f}")
+                     else f"cost at the price used ${row['cost_so_far_usd']:.4f}")
     parts.append(f"discomfort {row['discomfort_so_far_f_h']:.2f} °F·h")
     line = "  ".join(parts)
     if row.get("events"):
