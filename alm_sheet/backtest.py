@@ -480,7 +480,8 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
         ("Discomfort, MPC", result.discomfort_mpc_f_h, "°F·h"),
         *[(f"Cost at RT, {STRATEGY_LABELS[n]}", total[f"{n}_cost_usd"], "$") for n in strategies[4:]],
         *[(f"Discomfort, {STRATEGY_LABELS[n]}", total[f"{n}_discomfort_f_h"], "°F·h") for n in strategies[4:]],
-        ("Outdoor forecast of the controller", result.forecast_name, ""),
+        ("Outdoor forecast of the controller", result.forecast_name,
+         "MPC and day-ahead plan; hindsight and the thermostat see the observed weather"),
         ("Hours", result.n_hours, "h"),
         ("RT hours filled", int(result.rt_filled.sum()), "h"),
     ]

@@ -401,10 +401,14 @@ def prepare_prices(settings: Settings, hourly: HourlyInputs, options: MpcOptions
 
 
 def day_ahead_plan(settings: Settings, plant: Settings, price_da, t_out_f, cmin, cmax, day, backend: str,
-                   notes=None, heat_gain_f=None, plant_heat_gain_f=None):
+                   notes=None, heat_gain_f=None, plant_heat_gain_f=None, forecast=None):
     """Each day planned at its start on that day's DA prices from the state reached, then
     applied open-loop to the true plant. Returns (power_kw, temp_f). ``heat_gain_f`` /
     ``plant_heat_gain_f``: g per hour of the model / the plant (None: their settings' constant).
+
+    ``forecast`` (an :mod:`alm_sheet.forecast` object, None: perfect): the outdoor temperatures
+    the plan is made on, its window issued at the day's first hour, as the MPC's windows are;
+    the plant always runs on the observed ``t_out_f``.
 
     Open loop, the room can drift (plant ≠ model) to where a hard zone cannot be kept the next
     day; that day is then planned with the soft zone and ``notes`` says so."""
@@ -418,7 +422,9 @@ def day_ahead_plan(settings: Settings, plant: Settings, price_da, t_out_f, cmin,
     for d in np.unique(day):
         idx = np.flatnonzero(day == d)
         a, b = idx[0], idx[-1] + 1
-        args = (price_da[a:b], t_out_f[a:b], cmin[a:b], cmax[a:b], backend, t_now, p_prev)
+        planned_t_out = t_out_f[a:b] if forecast is None else \
+            np.asarray(forecast.window(a, np.asarray(t_out_f[a:b], dtype=float), t_out_f), dtype=float)
+        args = (price_da[a:b], planned_t_out, cmin[a:b], cmax[a:b], backend, t_now, p_prev)
         try:
             p, _ = solve_power(settings, *args, heat_gain_f=part(heat_gain_f, a, b))
         except InfeasibleError:
@@ -575,6 +581,9 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
 
     main = _closed_loop(settings, options, data, workbook_model, plant_model, None, window_solver, progress,
                         infeasible)
+    # The note counts the MPC's own windows (the comparison loops and the day-ahead plan ask the
+    # same forecast again: counting theirs made it 3× larger with --adapt).
+    fallback_hours = forecast.fallback_hours
     compare, adapt_log = {}, []
     if options.adapt:
         adapter = OnlineAdapter(workbook_model, options.adapt_forgetting, options.adapt_min_hours,
@@ -593,7 +602,9 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
 
     backend = options.rebuild_backend(settings)
     notes = []
-    p_da, temp_da = day_ahead_plan(settings, plant, da, t_out, cmin, cmax, day, backend, notes, gain, plant_gain)
+    # The day-ahead plan knows what the MPC knows: the same outdoor forecast, issued at midnight.
+    p_da, temp_da = day_ahead_plan(settings, plant, da, t_out, cmin, cmax, day, backend, notes, gain, plant_gain,
+                                   forecast=forecast)
     try:
         # The applied MPC schedule is one the unit can run: a good start for a part-load MILP.
         p_hind, hind = solve_power(plant, rt, t_out, cmin, cmax, backend, start_power_kw=power,
@@ -614,8 +625,8 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
     if not hind.proven:
         notes.append(f"hindsight optimum: {hind.solver} stopped after {options.hindsight_time_limit_s:g} s with its best "
                      f"schedule, not proven optimal (--hindsight-time-limit, or --solver highs for part-load seasons)")
-    if forecast.fallback_hours:
-        notes.append(f"outdoor forecast file: {forecast.fallback_hours} window hour(s) had no issued forecast and "
+    if fallback_hours:
+        notes.append(f"outdoor forecast file: {fallback_hours} window hour(s) of the MPC had no issued forecast and "
                      "took persistence (the same hour the day before)")
     if adapt_log:
         accepted = [u for u in adapt_log if u.accepted]

@@ -205,5 +205,27 @@ def test_mpc_forecast_file_on_a_workbook_ignores_issues_older_than_three_days(tm
         code = main(["mpc", str(book), "-o", str(tmp_path / "out.xlsx"), "--forecast", str(path)])
         assert code == 0
         # Windows starting 00:00..04:00 of the issue day see the 05:00 forecast (5 window hours).
-        assert f"note: outdoor forecast file: {fallback} window hour(s) had no issued forecast" in \
+        assert f"note: outdoor forecast file: {fallback} window hour(s) of the MPC had no issued forecast" in \
             capsys.readouterr().out
+    # QA2 D13: the count is the MPC's windows, not 3× that with the adapting and true-plant loops
+    code = main(["mpc", str(hot), "-o", str(tmp_path / "out.xlsx"), "--forecast", str(path), "--adapt",
+                 "--plant-gamma", "-1.1"])
+    assert code == 0
+    assert f"note: outdoor forecast file: {24 * 23} window hour(s) of the MPC had" in capsys.readouterr().out
+
+
+def test_the_day_ahead_plan_uses_the_controllers_forecast_not_the_observed_weather():
+    """QA2 D7: the open-loop plan made at midnight knew the whole day's observed weather, an
+    information advantage over the MPC it is compared with."""
+    settings, season = _season()
+    h = season.hourly
+    # Hours from 100 (04:00 of day 5) 30 °F warmer: a midnight plan of day 5 can only know that
+    # with a perfect forecast; with persistence it plans day 5 on day 4's temperatures.
+    changed = dataclasses.replace(h, t_out_f=np.where(np.arange(h.n_hours) >= 100, h.t_out_f + 30.0, h.t_out_f))
+    for kind in ("persistence", "perfect"):
+        a = run_mpc(settings, h, MpcOptions(forecast=kind))
+        b = run_mpc(settings, changed, MpcOptions(forecast=kind))
+        same = np.array_equal(a.power_da_plan_kw[:120], b.power_da_plan_kw[:120])
+        assert same == (kind == "persistence"), kind
+    persist = run_mpc(settings, h, MpcOptions(forecast="persistence"))
+    assert not np.array_equal(persist.power_da_plan_kw, a.power_da_plan_kw)  # a: the perfect one
