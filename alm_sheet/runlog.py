@@ -57,7 +57,7 @@ STEP_COLUMNS = (
     ("rt_settled_per_mwh", "REAL", "RT price settled ($/MWh)", "0.00"),
     ("window_forecast_h", "INTEGER", "Window hours forecast", "0"),
     ("t_out_f", "REAL", "Outdoor temp. (°F)", "0.0"),
-    ("temp_start_f", "REAL", "Room temp. at start (°F, estimate)", "0.00"),
+    ("temp_start_f", "REAL", "Room temp. at start, used (°F: measured, else the model's estimate)", "0.00"),
     ("temp_end_f", "REAL", "Room temp. at end (°F, estimate)", "0.00"),
     ("plan_made_utc", "TEXT", "Plan made at (UTC)", "@"),
     ("objective_usd", "REAL", "Window optimum ($)", "0.0000"),
@@ -453,7 +453,9 @@ def mpc_result_from_log(log: RunLog):
     rt = np.where(np.isnan(rt_raw), used, rt_raw)
     t_out = col("t_out_f", float(np.nanmean(col("t_out_f"))) if any(r["t_out_f"] is not None for r in rows) else 85.0)
     power = col("power_est_kw", 0.0)
-    temp = col("temp_end_f", settings.t_initial_f)
+    # The room at each hour's end: measured where the next hour started from a measurement,
+    # else the model's prediction (the MPC sheet's room column and its discomfort).
+    temp = np.where(np.isnan(measured_end_f(rows)), col("temp_end_f", settings.t_initial_f), measured_end_f(rows))
     cmin = np.full(n, settings.comfort_min_f)
     cmax = np.full(n, settings.comfort_max_f)
     hours = [dt.datetime.fromisoformat(r["hour_local"]).replace(tzinfo=None) for r in rows]
@@ -471,7 +473,10 @@ def mpc_result_from_log(log: RunLog):
             snap_fc[i, :min(horizon, len(flags))] = flags[:horizon]
     day, _ = calendar(hours)
     t0 = rows[0]["temp_start_f"] if rows[0]["temp_start_f"] is not None else settings.t_initial_f
-    base = soft.with_values(t_initial_f=float(t0))
+    adapted = last_adapted_model(log)
+    # The comparisons run on the best model of the room there is: the last one adaptation
+    # accepted (it was in use from then on), else the workbook's.
+    base = soft.with_values(t_initial_f=float(t0), **(adapted or {}))
     p_da, temp_da = day_ahead_plan(base, base, da, t_out, cmin, cmax, day, "highs", heat_gain_f=gain,
                                    plant_heat_gain_f=gain)
     p_hind, _ = solve_power(base, rt, t_out, cmin, cmax, "highs", heat_gain_f=gain)
@@ -484,7 +489,7 @@ def mpc_result_from_log(log: RunLog):
                                         **s.drive(gain))
     publish = meta.get("da_publish_hour", "14")
     options = MpcOptions(horizon_h=horizon, da_publish_hour=None if publish == "None" else int(publish),
-                         solver="highs")
+                         solver="highs", **{f"plant_{k}": v for k, v in (adapted or {}).items()})
     return MpcResult(
         hour_start=hours, price_da=da, price_rt=rt, rt_filled=np.isnan(rt_raw), price_known=used,
         power_kw=power, temp_f=temp, comfort_min_f=cmin, comfort_max_f=cmax, objective=col("objective_usd"),
@@ -494,10 +499,41 @@ def mpc_result_from_log(log: RunLog):
         day=day, settings=settings, options=options, solver=meta.get("solver", "highs"), heat_gain_f=gain,
         notes=([f"{int(np.isnan(rt_raw).sum())} hour(s) not settled at RT yet: priced at the price used"]
                if np.isnan(rt_raw).any() else [])
+        + ([f"{int(np.isfinite(measured_end_f(rows)).sum())} of {n} hour(s) end at a measured room temperature: "
+            "the room column and the discomfort use it there, the model's prediction elsewhere"]
+           if np.isfinite(measured_end_f(rows)).any() else [])
+        + ([f"the comparisons (day-ahead plan, hindsight, thermostat) run on the model adaptation last accepted "
+            f"({', '.join(f'{k} {v:g}' for k, v in adapted.items())}), not the workbook's"] if adapted else [])
         + ([f"{missed} hour(s) missed (service not running): the MPC columns there use the power the board "
             "was assumed to run (its last plan or the thermostat), an estimate; the Run sheet leaves their cost "
             "empty (unknown)"] if missed else []),
     )
+
+
+def measured_end_f(rows) -> np.ndarray:
+    """Per logged hour k, the room temperature measured at its end — the start of hour k+1 when
+    that hour was measured (NaN otherwise, and for the last hour), °F."""
+    out = np.full(len(rows), np.nan)
+    for k in range(len(rows) - 1):
+        value = rows[k + 1].get("room_temp_measured_f") if hasattr(rows[k + 1], "get") else \
+            rows[k + 1]["room_temp_measured_f"]
+        if value is not None:
+            out[k] = float(value)
+    return out
+
+
+def last_adapted_model(log) -> Optional[dict]:
+    """{epsilon, gamma_f_per_kw, outdoor_coupling, heat_gain_f} of the last model online adaptation
+    accepted (the candidate of its check), or None."""
+    try:
+        accepted = [a for a in log.adaptations() if a["accepted"]]
+    except Exception:  # a log without the adaptation table  # noqa: BLE001
+        return None
+    if not accepted:
+        return None
+    a = accepted[-1]
+    values = {k: a[f"cand_{k}"] for k in ("epsilon", "gamma_f_per_kw", "outdoor_coupling", "heat_gain_f")}
+    return {k: float(v) for k, v in values.items() if v is not None} or None
 
 
 RUN_SHEET = "Run"
@@ -532,6 +568,16 @@ def write_report(log_path, target, now=None):
     acked = [r for r in rows if r["level_sent"] is not None]
     # Hours run only: a missed hour's cost is unknown (NULL), never counted as $0.
     cost = float(sum(r["cost_hour_usd"] or 0.0 for r in steps))
+    # Discomfort of the hours whose end was measured (the next hour's start), from the measurement.
+    from .thermal import discomfort_f_h
+
+    settings = result.settings
+    ends = measured_end_f(rows)
+    is_step = np.array([r["kind"] == "step" for r in rows])
+    ok = np.isfinite(ends) & is_step
+    measured_h = int(ok.sum())
+    measured_disc = float(discomfort_f_h(ends[ok], settings.comfort_min_f, settings.comfort_max_f).sum()) \
+        if measured_h else None
     summary = (
         ("ISO / location", f"{meta.get('iso', '')} {meta.get('location', '')}".strip(), ""),
         ("Board port", meta.get("port", ""), ""),
@@ -547,7 +593,9 @@ def write_report(log_path, target, now=None):
         ("Cost at settled RT prices, hours settled", costs["settled"], "$"),
         ("Hours settled at RT", costs["settled_h"], "h"),
         ("Estimate at the price used, hours not settled yet", costs["estimate"], "$"),
-        ("Discomfort so far, hours run (estimate)", float(sum(r["discomfort_hour_f_h"] or 0.0 for r in steps)),
+        ("Discomfort so far, hours run (model estimate from each hour's start)",
+         float(sum(r["discomfort_hour_f_h"] or 0.0 for r in steps)), "°F·h"),
+        (f"Discomfort so far, measured ({measured_h} h end at a measured room temperature)", measured_disc,
          "°F·h"),
         ("In short", headline_text(costs), ""),
         ("First hour", rows[0]["hour_local"], ""),

@@ -158,6 +158,30 @@ def test_run_adapt_learns_the_true_gamma_on_the_twin(tmp, run_cli):
     assert all(abs(r["room_temp_predicted_f"] - r["room_temp_measured_f"]) < 0.05 for r in tail)
     first = [r for r in rows[1:8]]
     assert max(abs(r["room_temp_predicted_f"] - r["room_temp_measured_f"]) for r in first) > 0.3
+    # QA2 D8: the report's discomfort and room column come from the measured room where measured,
+    # and the comparisons run on the adapted model, which the plant label names.
+    import openpyxl
+    import numpy as np
+
+    from alm_sheet.thermal import discomfort_f_h
+
+    code, out, err = run_cli("run-report", tmp / "run.sqlite", "-o", tmp / "report.xlsx")
+    assert code == 0, err
+    wb = openpyxl.load_workbook(tmp / "report.xlsx")
+    ws = wb["Run"]
+    summary = {ws.cell(i, 1).value: ws.cell(i, 2).value for i in range(3, 30) if ws.cell(i, 1).value}
+    ends = np.array([r["room_temp_measured_f"] for r in rows[1:]])  # each hour's end = the next one's start
+    want = float(discomfort_f_h(ends, 70.0, 75.0).sum())
+    key = "Discomfort so far, measured (29 h end at a measured room temperature)"
+    assert summary[key] == pytest.approx(want, abs=1e-6)
+    mpc = wb["MPC"]
+    ref = wb.defined_names["mpc_temp_f"].attr_text.split("!")[1].replace("$", "").split(":")[0]
+    col, first_row = ref.rstrip("0123456789"), int(ref.lstrip("ABCDEFGHIJKLMNOPQRSTUVWXYZ"))
+    shown = [mpc[f"{col}{first_row + k}"].value for k in range(29)]
+    assert shown == pytest.approx(list(ends), abs=1e-9)
+    plant = mpc[wb.defined_names["mpc_plant"].attr_text.split("!")[1].replace("$", "")].value
+    adapted, model = plant.split(" (model: ")
+    assert f"γ {last['cand_gamma_f_per_kw']:g}".replace("-", "−") in adapted and model.startswith("ε 0.8, γ −1.5")
 
 
 def test_adapt_state_survives_run_once_from_a_timer(tmp, run_cli):

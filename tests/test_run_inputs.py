@@ -94,7 +94,7 @@ def test_local_file_once_and_missed_hours(tmp, run_cli):
     assert code == 0, err
     assert out.strip().endswith(headline)
     ws = openpyxl.load_workbook(tmp / "report.xlsx")["Run"]
-    summary = {ws.cell(i, 1).value: ws.cell(i, 2).value for i in range(3, 26) if ws.cell(i, 1).value}
+    summary = {ws.cell(i, 1).value: ws.cell(i, 2).value for i in range(3, 28) if ws.cell(i, 1).value}
     assert summary["Hours missed (service not running; cost and discomfort unknown)"] == 3
     assert summary["Cost at the price used, hours run (Σ price used × power of the level sent, else of the "
                    "estimate)"] == pytest.approx(run_cost)

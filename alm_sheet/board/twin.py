@@ -132,12 +132,19 @@ class RoomTwin:
             if ready:
                 try:
                     data = os.read(self._master, 256)
+                except OSError:
+                    return
+                # Watch for the PC setting the board's clock -- before forwarding, so the board's
+                # ACK can never be seen ahead of the time it acknowledges.
+                for frame in decoder.feed(data):
+                    if frame.kind == P.CMD_TIME and len(frame.payload) == 3:
+                        self._pending_time = tuple(frame.payload)
+                    elif frame.kind != P.CMD_TIME:
+                        self._pending_time = None  # an unacknowledged TIME is not applied later
+                try:
                     os.write(self._board_fd, data)
                 except OSError:
                     return
-                for frame in decoder.feed(data):  # watch for the PC setting the board's clock
-                    if frame.kind == P.CMD_TIME and len(frame.payload) == 3:
-                        self._pending_time = tuple(frame.payload)
 
     def _to_pc(self):
         decoder = P.FrameDecoder()
