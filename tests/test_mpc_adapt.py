@@ -229,3 +229,26 @@ def test_the_day_ahead_plan_uses_the_controllers_forecast_not_the_observed_weath
         assert same == (kind == "persistence"), kind
     persist = run_mpc(settings, h, MpcOptions(forecast="persistence"))
     assert not np.array_equal(persist.power_da_plan_kw, a.power_da_plan_kw)  # a: the perfect one
+
+
+def test_a_clipped_beta_refits_the_rest_and_names_the_estimate():
+    """QA2 D14: β clipped to 1 kept g as fitted with β > 1, shifting β·Tout + g by (β − 1)·Tout;
+    the reason printed 'β 1.0000 clipped to 1' for an estimate just above 1."""
+    over = ThermalModel(0.8, -1.1, 1.2, -15.0)  # a room whose best fit has β above its bound
+    rng = np.random.default_rng(1)
+    data, temp = [], 74.0
+    for k in range(80):
+        t_out, p = 88 + 6 * np.sin(2 * np.pi * k / 24), rng.uniform(0, 15)
+        nxt = float(over.predict(temp, t_out, p))
+        data.append((temp, t_out, p, nxt))
+        temp = nxt if 68 < nxt < 80 else 74.0
+    ad = OnlineAdapter(ThermalModel(0.8, -1.5), min_hours=24, window_h=24)
+    checks = [u for u in (ad.observe(*row) for row in data) if u is not None]
+    import re
+
+    u = checks[0]
+    assert u.accepted and re.search(r"β 1\.1\d{3,} clipped to 1, ε, γ and g re-fitted with it", u.reason), u.reason
+    assert u.candidate.outdoor_coupling == 1.0
+    raw = ThermalModel.from_regression(ad.theta)
+    naive = ThermalModel(raw.epsilon, raw.gamma_f_per_kw, 1.0, raw.heat_gain_f)  # clipping β alone
+    assert ad.rmse_f(ad.model) < 0.2 * ad.rmse_f(naive)

@@ -194,11 +194,20 @@ class OnlineAdapter:
         candidate = ThermalModel.from_regression(self.theta)
         clipped = ""
         if math.isfinite(candidate.outdoor_coupling) and not 0.0 <= candidate.outdoor_coupling <= 1.0:
-            # β on its bound (the paper's β = 1) comes out a hair above it: project, then let the
-            # RMSE test below judge the projected model.
+            # β on its bound (the paper's β = 1) comes out a hair above it: re-fit with β on the
+            # bound, then let the RMSE test below judge that model. β = 1 is a + b = 1 and β = 0
+            # is b = 0, both linear in θ: the least-squares estimate under the constraint is the
+            # projection of θ in the metric of the RLS covariance P,
+            #   θc = θ − P·Aᵀ·(A·P·Aᵀ)⁻¹·(A·θ − r),
+            # so ε, γ and g are re-fitted too (clipping β alone would shift β·Tout + g by
+            # (β − 1)·Tout, degrees at 90 °F).
             beta = min(max(candidate.outdoor_coupling, 0.0), 1.0)
-            clipped = f"; β {candidate.outdoor_coupling:.4f} clipped to {beta:g}"
-            candidate = ThermalModel(candidate.epsilon, candidate.gamma_f_per_kw, beta, candidate.heat_gain_f)
+            row, target = (np.array([1.0, 1.0, 0.0, 0.0]), 1.0) if beta == 1.0 else (np.array([0.0, 1.0, 0.0, 0.0]), 0.0)
+            p_row = self.cov @ row
+            theta = self.theta - p_row * ((row @ self.theta - target) / (row @ p_row))
+            projected = ThermalModel.from_regression(theta)
+            clipped = f"; β {candidate.outdoor_coupling:.6g} clipped to {beta:g}, ε, γ and g re-fitted with it"
+            candidate = ThermalModel(projected.epsilon, projected.gamma_f_per_kw, beta, projected.heat_gain_f)
         why = candidate.violation()
         current = self.rmse_f(self.model)
         if why is not None:
