@@ -503,6 +503,12 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
         value = getattr(o, key)
         ss.append([key, "(model)" if value is None and key.startswith("plant") else
                    "all known" if value is None else value])
+    # What the controller knew, so the scorecard can be reproduced from its own Summary.
+    forecast = o.forecast
+    source = getattr(forecast, "source", None)
+    ss.append(["forecast", str(getattr(source, "path", None) or getattr(forecast, "name", forecast))])
+    for key in ("measurement_noise_f", "noise_seed", "adapt", "adapt_forgetting", "adapt_min_hours"):
+        ss.append([key, getattr(o, key)])
     ss.append(["solver", result.solver])
     ss.append([])
     ss.append(["Data"])

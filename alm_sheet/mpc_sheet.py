@@ -45,6 +45,7 @@ SUMMARY = (
     ("mpc_solver", "Solver", ""),
     ("mpc_solved_at", "Solved at", "local time"),
     ("mpc_plant", "Room (plant) model", "T(k+1) = ε·T + (1−ε)·(β·Tout + γ·P + g)"),
+    ("mpc_forecast", "Outdoor forecast of the controller", "MPC and day-ahead plan; --forecast, noise, --adapt"),
 )
 SUMMARY_ROW = {name: SUMMARY_FIRST_ROW + i for i, (name, _, _) in enumerate(SUMMARY)}
 
@@ -94,6 +95,19 @@ def _plant_text(result: MpcResult) -> str:
     return f"the model: {model_text}" if plant_text == model_text else f"{plant_text} (model: {model_text})"
 
 
+def _forecast_text(result: MpcResult) -> str:
+    """What the controller knew of the weather and the room (QA2 D12): the forecast (a file by its
+    path), the measurement noise and seed, and the adaptation settings."""
+    o = result.options
+    source = getattr(getattr(o, "forecast", None), "source", None)
+    text = f"file {source.path}" if source is not None and hasattr(source, "path") else str(result.forecast_name)
+    if o.measurement_noise_f:
+        text += f"; room measured with noise σ {o.measurement_noise_f:g} °F (seed {o.noise_seed})"
+    if o.adapt:
+        text += f"; adaptation λ {o.adapt_forgetting:g}, from {o.adapt_min_hours} h"
+    return text
+
+
 def write_mpc_cells(store, result: MpcResult, solved_at: str):
     """Write the MPC sheets' cells and defined names through any cell store (openpyxl, xlwings,
     LibreOffice). The store's ``add_sheet`` creates each sheet, or empties it when it exists."""
@@ -115,6 +129,7 @@ def write_mpc_cells(store, result: MpcResult, solved_at: str):
         "mpc_solver": result.solver,
         "mpc_solved_at": solved_at,
         "mpc_plant": _plant_text(result),
+        "mpc_forecast": _forecast_text(result),
     }
     for name, label, unit in SUMMARY:
         row = SUMMARY_ROW[name]

@@ -497,6 +497,7 @@ def mpc_result_from_log(log: RunLog):
         snapshot_price=snap_price, snapshot_forecast=snap_fc, power_da_plan_kw=p_da, temp_da_plan_f=temp_da,
         power_perfect_kw=p_hind, temp_perfect_f=temp_hind, power_inelastic_kw=p_in, temp_inelastic_f=temp_in,
         day=day, settings=settings, options=options, solver=meta.get("solver", "highs"), heat_gain_f=gain,
+        forecast_name="the service's own (the Run sheet's outdoor temperatures)",
         notes=([f"{int(np.isnan(rt_raw).sum())} hour(s) not settled at RT yet: priced at the price used"]
                if np.isnan(rt_raw).any() else [])
         + ([f"{int(np.isfinite(measured_end_f(rows)).sum())} of {n} hour(s) end at a measured room temperature: "

@@ -56,6 +56,13 @@ def test_adaptation_wins_back_three_quarters_of_what_a_wrong_gamma_costs(tmp_pat
     summary = {r[0]: r[1] for r in wb["Summary"].iter_rows(values_only=True) if r and r[0]}
     assert summary["Outdoor forecast of the controller"] == "persistence"
     assert summary["Discomfort, MPC adapting its model"] == pytest.approx(d_adapt)
+    # QA2 D12: the Summary records what the controller knew, so the card can be reproduced
+    assert (summary["forecast"], summary["adapt"], summary["adapt_forgetting"], summary["adapt_min_hours"],
+            summary["measurement_noise_f"], summary["noise_seed"]) == ("persistence", True, 0.99, 48, 0, 0)
+    # QA2 D11: the headline puts each strategy's discomfort beside its cost
+    d_da, d_hind = (float(total[f"{s}_discomfort_f_h"]) for s in ("da_plan", "hindsight"))
+    assert f"day-ahead plan ${float(total['da_plan_cost_usd']):,.2f} / {d_da:.2f} °F·h" in printed
+    assert f"hindsight ${float(total['hindsight_cost_usd']):,.2f} / {d_hind:.2f} °F·h" in printed
     hours = list(wb["Hours"].iter_rows(values_only=True))
     assert "mpc_adapt_power_kw" in hours[0] and "mpc_true_temp_f" in hours[0]
 

@@ -169,10 +169,13 @@ def cmd_backtest(args):
         write_scorecard_csv(rows, csv_tmp)
         write_scorecard_workbook(result, rows, target, info)
     total = rows[-1]
-    print(f"{args.location} {args.start} +{args.days} d ({result.n_hours} h): cost at RT — inelastic "
-          f"${total['inelastic_cost_usd']:,.2f}, day-ahead plan ${total['da_plan_cost_usd']:,.2f}, "
-          f"MPC ${total['mpc_cost_usd']:,.2f} ({total['mpc_savings_pct']:.1f} % saved), hindsight "
-          f"${total['hindsight_cost_usd']:,.2f}; MPC discomfort {total['mpc_discomfort_f_h']:.2f} °F·h")
+    # Every strategy with its discomfort: a cheaper one may simply have let the room out of the zone.
+    def both(name):
+        return f"${total[f'{name}_cost_usd']:,.2f} / {total[f'{name}_discomfort_f_h']:.2f} °F·h"
+
+    print(f"{args.location} {args.start} +{args.days} d ({result.n_hours} h): cost at RT / discomfort — inelastic "
+          f"{both('inelastic')}, day-ahead plan {both('da_plan')}, MPC {both('mpc')} "
+          f"({total['mpc_savings_pct']:.1f} % saved), hindsight {both('hindsight')}")
     _print_compare(result, total)
     if profile:
         print(f"  comfort by hour of day from {profile.source}")
