@@ -74,6 +74,8 @@ class IssuedForecasts:
     path: str
     issues: list
     by_issue: list
+    not_ahead: int = 0  # rows whose target hour does not start after their issue: never used
+    first_not_ahead: int = 0  # the line of the first such row
 
     def bind(self, hours_utc) -> "FileForecast":
         return FileForecast(self, [h.astimezone(UTC) for h in hours_utc])
@@ -137,6 +139,7 @@ def read_issued_forecasts(path, station=None) -> IssuedForecasts:
             raise InputError(f"forecast file needs the columns issued, timestamp, temp_f (missing: "
                              f"{', '.join(sorted(missing))})", where=f"{path}:1")
         stations = set()
+        not_ahead, first_not_ahead = 0, 0
         for line, row in enumerate(reader, start=2):
             st = (row.get("station") or "").strip()
             if station is not None and st and st != station:
@@ -150,6 +153,9 @@ def read_issued_forecasts(path, station=None) -> IssuedForecasts:
                 raise InputError(f"temp_f {row['temp_f']!r} is not a number", where=f"{path}:{line}") from None
             if not -80.0 <= temp <= 140.0:
                 raise InputError(f"temp_f {temp:g} °F is not a plausible outdoor temperature", where=f"{path}:{line}")
+            if target <= issued:  # a window's own hour is observed: a forecast of it is never used
+                not_ahead += 1
+                first_not_ahead = first_not_ahead or line
             by.setdefault(issued, {})[target] = temp
     if station is None and len(stations - {""}) > 1:
         raise InputError(f"forecast file holds several stations ({', '.join(sorted(stations))}); give --station",
@@ -158,7 +164,7 @@ def read_issued_forecasts(path, station=None) -> IssuedForecasts:
         raise InputError("forecast file has no rows" + (f" for station {station}" if station else ""),
                          where=str(path))
     issues = sorted(by)
-    return IssuedForecasts(str(path), issues, [by[i] for i in issues])
+    return IssuedForecasts(str(path), issues, [by[i] for i in issues], not_ahead, first_not_ahead)
 
 
 def make_forecast(kind, hours_utc=None, station=None):

@@ -625,6 +625,11 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
     if not hind.proven:
         notes.append(f"hindsight optimum: {hind.solver} stopped after {options.hindsight_time_limit_s:g} s with its best "
                      f"schedule, not proven optimal (--hindsight-time-limit, or --solver highs for part-load seasons)")
+    source = getattr(forecast, "source", None)
+    if getattr(source, "not_ahead", 0):
+        notes.append(f"outdoor forecast file: {source.not_ahead} row(s) (the first at {source.path}:"
+                     f"{source.first_not_ahead}) forecast an hour that does not start after the row's issue "
+                     f"time, and are never used (a window's own hour is observed)")
     if fallback_hours:
         notes.append(f"outdoor forecast file: {fallback_hours} window hour(s) of the MPC had no issued forecast and "
                      "took persistence (the same hour the day before)")

@@ -259,3 +259,13 @@ def test_a_clipped_beta_refits_the_rest_and_names_the_estimate():
     raw = ThermalModel.from_regression(ad.theta)
     naive = ThermalModel(raw.epsilon, raw.gamma_f_per_kw, 1.0, raw.heat_gain_f)  # clipping β alone
     assert ad.rmse_f(ad.model) < 0.2 * ad.rmse_f(naive)
+
+
+def test_a_forecast_row_not_ahead_of_its_issue_is_named_in_a_note(tmp_path, capsys):
+    """QA2 D13: a forecast issued after its target hour was silently unused."""
+    path = tmp_path / "fc.csv"
+    path.write_text("issued,timestamp,temp_f\n2023-08-15T06:00:00-05:00,2023-08-15T09:00:00-05:00,90\n"
+                    "2023-08-15T08:00:00-05:00,2023-08-15T07:00:00-05:00,88\n")
+    hot = SAMPLES / "ercot_houston_2023-08-15_hot.xlsx"
+    assert main(["mpc", str(hot), "-o", str(tmp_path / "out.xlsx"), "--forecast", str(path)]) == 0
+    assert f"1 row(s) (the first at {path}:3) forecast an hour that does not start after" in capsys.readouterr().out
