@@ -571,6 +571,8 @@ def write_adaptation_sheet(wb, updates, title="Adaptation", kpis=()):
         row = u.as_row()
         _append(ws, [row[c] if not (isinstance(row[c], float) and row[c] != row[c]) else None
                      for c in ADAPT_COLUMNS])
+        if hasattr(row["when"], "year"):  # the hour's start: a date-time cell
+            ws.cell(ws.max_row, 1).number_format = "yyyy-mm-dd hh:mm"
     ws.column_dimensions["A"].width = 28
     ws.column_dimensions["D"].width = 40
     return ws

@@ -588,8 +588,14 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
     if options.adapt:
         adapter = OnlineAdapter(workbook_model, options.adapt_forgetting, options.adapt_min_hours,
                                 options.adapt_window_h)
+        # Each check's "when" is the hour's start as a date-time where the table has one (a
+        # date-time column in the Adaptation sheets), else the hour's label.
+        def when(t):
+            start = hourly.hour_start[t]
+            return start if isinstance(start, dt.datetime) else label(t)
+
         run = _closed_loop(settings, options, data, workbook_model, plant_model, adapter, None, None, None,
-                           hour_label=label)
+                           hour_label=when)
         compare["mpc_adapt"] = (run["power"], run["temp"])
         adapt_log = run["updates"]
     if plant_model != workbook_model:

@@ -54,6 +54,10 @@ def test_fit_recovers_the_true_model_from_a_logger_csv(tmp_path, run_cli, home):
     assert _value(wb, "fit_quality") == "good"
     assert 400 < _value(wb, "fit_hours") < 28 * 24
     assert len(wb["Model"]._charts) == 1
+    # QA2 D15: persistence is charted too, one date label a day, printed one page wide
+    chart = wb["Model"]._charts[0]
+    assert len(chart.series) == 4 and chart.x_axis.tickLblSkip == 24
+    assert wb["Model"].sheet_properties.pageSetUpPr.fitToPage and wb["Model"].page_setup.fitToWidth == 1
 
 
 def test_ecobee_layout_gives_the_same_model_as_the_csv(tmp_path, run_cli, home):

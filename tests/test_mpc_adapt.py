@@ -49,6 +49,8 @@ def test_adaptation_wins_back_three_quarters_of_what_a_wrong_gamma_costs(tmp_pat
     header = next(i for i, r in enumerate(ad) if r[0] == "when")
     checks = [dict(zip(ad[header], r)) for r in ad[header + 1:]]
     assert len(checks) == 14 * 24 - 48 + 1  # every hour from the 48th on, accepted or not, with the reason
+    # QA2 D14: "when" is a date-time cell (the hour the check was made), not text
+    assert checks[0]["when"] == dt.datetime(2023, 8, 2, 23, 0) and isinstance(checks[-1]["when"], dt.datetime)
     accepted = [c for c in checks if c["accepted"]]
     assert accepted and all(c["rmse_candidate_f"] < c["rmse_current_f"] for c in accepted)
     assert accepted[-1]["gamma_f_per_kw"] == pytest.approx(-1.1, abs=0.02)

@@ -209,10 +209,19 @@ def write_model_sheet(wb, report: FitReport, zone=None, inputs_note=""):
     if scored.size:
         last = first + scored.size - 1
         cats = Reference(ws, min_col=1, min_row=first, max_row=last)
+        # Persistence too: the line the model has to beat.
         chart = line_chart(ws, f"Measured vs predicted room temperature ({scope})", "°F",
-                           [col_index("B"), col_index("C"), col_index("D")], TABLE_HEADER_ROW, last, cats,
-                           x_title="Hour", x_format="mm-dd hh:mm", size=(8.5, 18))
+                           [col_index("B"), col_index("C"), col_index("D"), col_index("E")], TABLE_HEADER_ROW, last,
+                           cats, x_title="Hour", x_format="mm-dd hh:mm", size=(8.5, 18))
+        # One date label a day (a week of hourly labels ran into each other).
+        chart.x_axis.tickLblSkip = chart.x_axis.tickMarkSkip = 24 if scored.size > 48 else 6
         ws.add_chart(chart, "I3")
+    # Printed one page wide (landscape): the chart beside the table is not split across pages.
+    ws.page_setup.orientation = "landscape"
+    ws.page_setup.fitToWidth, ws.page_setup.fitToHeight = 1, 0
+    from openpyxl.worksheet.properties import PageSetupProperties
+
+    ws.sheet_properties.pageSetUpPr = PageSetupProperties(fitToPage=True)
     return ws
 
 
