@@ -164,7 +164,8 @@ def test_forecast_file_is_used_by_issue_time_and_falls_back_to_persistence(tmp_p
     assert not (tmp_path / "d.xlsx").exists()
     code = main(["backtest", "--prices", str(ERCOT), "--weather", str(TEXAS), "--location", "HB_HOUSTON",
                  "--start", "2023-08-01", "--days", "3", "--forecast", "tomorrow", "--no-progress"])
-    assert code == 2 and "--forecast 'tomorrow'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert code == 2 and "--forecast 'tomorrow'" in err and err.count("--forecast") == 1, err  # QA2 D14
 
 
 def test_measurement_noise_is_seeded_and_only_the_controller_sees_it():

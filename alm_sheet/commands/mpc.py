@@ -75,8 +75,8 @@ def _forecast(text):
     if text in FORECAST_KINDS:
         return text
     if not Path(text).is_file():
-        raise InputError(f"--forecast {text!r}: expected perfect, persistence or a forecast CSV file "
-                         "(no such file)", where="--forecast")
+        raise InputError("expected perfect, persistence or a forecast CSV file (no such file)",
+                         where=f"--forecast {text!r}")
     return text
 
 
