@@ -100,8 +100,10 @@ class RoomTwin:
                         f"follows, temperature kept,")
             elif when == before:
                 return
-            else:
-                what = "clock set forward:"
+            else:  # time passed, as with a state line: the same line
+                self.say(f"room {local:%Y-%m-%d %H:%M:%S} {temp:.2f} °F; board level {self.level} "
+                         f"relay {'on' if self.relay_on else 'off'}")
+                return
             self.say(f"room {what} {local:%Y-%m-%d %H:%M:%S} {temp:.2f} °F")
 
     def on_line(self, line: str):
