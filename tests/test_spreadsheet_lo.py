@@ -340,10 +340,12 @@ def test_lo_buttons_refuses_other_suffixes(tmp_path, capsys):
 def test_run_mpc_in_calc_writes_what_alm_sheet_mpc_writes(pressed, tmp_path):
     import openpyxl
 
+    from alm_sheet.mpc import MpcOptions
     from alm_sheet.mpc_sheet import OUTPUT_NAMES, SUMMARY, mpc_workbook
 
     week = ROOT / "samples" / "ercot_houston_2023-08-10_week_da_rt.xlsx"
-    expected = mpc_workbook(week, tmp_path / "cli.xlsx")
+    # The Calc button plans on persistence, like `alm-sheet mpc` (the library default is perfect).
+    expected = mpc_workbook(week, tmp_path / "cli.xlsx", MpcOptions(forecast="persistence"))
     out = tmp_path / "calc.xlsx"
     proc = subprocess.run([sys.executable, "-m", "alm_sheet.cli", "lo-press", str(week), "--button", "run_mpc", "-o",
                            str(out), "--profile", str(pressed["profile"])], capture_output=True, text=True, cwd=ROOT)
