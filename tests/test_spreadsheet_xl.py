@@ -346,11 +346,13 @@ def test_xlwings_store_moves_the_template_charts_to_all_hours(tmp_path):
 
 
 def test_press_run_mpc_writes_what_alm_sheet_mpc_writes(tmp_path):
+    from alm_sheet.mpc import MpcOptions
     from alm_sheet.mpc_sheet import OUTPUT_NAMES, mpc_workbook
 
     week = Path(__file__).resolve().parents[1] / "samples" / "ercot_houston_2023-08-10_week_da_rt.xlsx"
     cli = tmp_path / "cli.xlsx"
-    expected = mpc_workbook(week, cli)
+    # The button plans on persistence, like `alm-sheet mpc` (the library default is perfect).
+    expected = mpc_workbook(week, cli, MpcOptions(forecast="persistence"))
     book = _Book(open_workbook(week), week.name)
     ok, message = xl.press("run_mpc", xl.XlwingsStore(book))
     assert ok, message
