@@ -153,6 +153,8 @@ def test_forecast_file_is_used_by_issue_time_and_falls_back_to_persistence(tmp_p
     summary = {r[0]: r[1] for r in openpyxl.load_workbook(tmp_path / "c.xlsx")["Summary"].iter_rows(values_only=True)
                if r and r[0]}
     assert summary["Outdoor forecast of the controller"] == "file"
+    # QA2 D12: which file, in the settings and in the files row
+    assert summary["forecast"] == str(path) and f"forecast {path}" in summary["files"]
     lines = path.read_text().splitlines()
     lines[5] = lines[5].replace("+00:00,", ",", 1)  # an issue time without its UTC offset
     path.write_text("\n".join(lines) + "\n")

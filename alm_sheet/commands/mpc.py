@@ -155,7 +155,8 @@ def cmd_backtest(args):
         "location": args.location,
         "rt_location": args.rt_location or args.location,
         "station": season.station,
-        "files": "; ".join(season.sources),
+        "files": "; ".join(list(season.sources) + ([f"forecast {args.forecast}"] if args.forecast not in
+                                                   (None, "perfect", "persistence") else [])),
         "rt_hours_missing": season.rt_missing,
         "weather_hours_filled": season.weather_filled,
         "settings_from": args.settings or "defaults",
