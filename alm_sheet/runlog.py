@@ -628,6 +628,19 @@ def write_report(log_path, target, now=None):
     ws.freeze_panes = f"C{header_row + 1}"
     for j in range(2, len(STEP_COLUMNS) + 1):
         ws.column_dimensions[col_letter(j)].width = 14
+    if any(r.get("room_temp_measured_f") is not None for r in rows):
+        # The room as measured against the model's prediction for the same hour start.
+        from openpyxl.chart import Reference
+
+        from .charts import line_chart
+
+        col = {c[0]: j for j, c in enumerate(STEP_COLUMNS, start=1)}
+        last = header_row + len(rows)
+        cats = Reference(ws, min_col=col["hour_local"], min_row=header_row + 1, max_row=last)
+        chart = line_chart(ws, "Room temperature at the hour's start: measured and predicted", "°F",
+                           [col["room_temp_measured_f"], col["room_temp_predicted_f"]], header_row, last, cats,
+                           x_title="Hour", size=(7.5, 16))
+        ws.add_chart(chart, "E3")
 
     es = wb.create_sheet(EVENTS_SHEET)
     es.append(["Hour (UTC)", "Logged at (UTC)", "Kind", "Message"])

@@ -174,6 +174,7 @@ def test_run_adapt_learns_the_true_gamma_on_the_twin(tmp, run_cli):
     want = float(discomfort_f_h(ends, 70.0, 75.0).sum())
     key = "Discomfort so far, measured (29 h end at a measured room temperature)"
     assert summary[key] == pytest.approx(want, abs=1e-6)
+    assert len(ws._charts) == 1 and len(ws._charts[0].series) == 2  # measured against predicted
     mpc = wb["MPC"]
     ref = wb.defined_names["mpc_temp_f"].attr_text.split("!")[1].replace("$", "").split(":")[0]
     col, first_row = ref.rstrip("0123456789"), int(ref.lstrip("ABCDEFGHIJKLMNOPQRSTUVWXYZ"))
