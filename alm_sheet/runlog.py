@@ -283,7 +283,8 @@ class RunLog:
             "coalesce(sum(CASE WHEN cost_settled_usd IS NULL THEN cost_hour_usd END), 0) AS estimate, "
             "coalesce(sum(cost_settled_usd IS NULL), 0) AS estimate_h, "
             "coalesce(sum(power_sent_kw IS NULL), 0) AS power_estimated_h, count(*) AS run_h, "
-            "coalesce(sum(cost_hour_usd), 0) AS price_used "
+            "coalesce(sum(cost_hour_usd), 0) AS price_used, "
+            "coalesce(sum(cost_settled_usd - cost_hour_usd), 0) AS settle_diff "
             "FROM steps WHERE kind = 'step'").fetchone()
         missed = self.conn.execute("SELECT count(*) FROM steps WHERE kind = 'missed'").fetchone()[0]
         return {**dict(r), "missed_h": missed}
@@ -380,7 +381,7 @@ def so_far_text(cost_usd, hours_run, hours_missed) -> str:
     return text
 
 
-def headline_text(summary: dict, console: bool = False) -> str:
+def headline_text(summary: dict, console: bool = False, previous: Optional[dict] = None) -> str:
     """The run's cost headline. Two totals, each with one name everywhere:
 
     - **cost settled + estimated**: settled at RT once the RT price is known, the hours not
@@ -393,7 +394,9 @@ def headline_text(summary: dict, console: bool = False) -> str:
     hours run: $19.9012 settled at RT (23 h) + $0.9400 estimated at the price used (1 h not
     settled yet); cost at the price used $21.0021; 2 hours missed (cost unknown)'.
     ``console=True`` (each hour's line) leads with the cost at the price used, so the first
-    figure of the line never drops, then the settled + estimated total with its parts."""
+    figure of the line never drops, then the settled + estimated total with its parts; with the
+    ``previous`` line's summary, hours settled since then are named with how far their RT cost
+    came out from the estimate (why the settled + estimated total can go down)."""
     s = summary
     total = s["settled"] + s["estimate"]
     parts = []
@@ -407,6 +410,12 @@ def headline_text(summary: dict, console: bool = False) -> str:
         text = f"cost at the price used ${used:.4f} {run}; cost settled + estimated ${total:.4f}"
         if parts:
             text += " (" + " + ".join(parts) + ")"
+        newly = s["settled_h"] - previous["settled_h"] if previous and "settle_diff" in previous else 0
+        if newly > 0:
+            delta = s["settle_diff"] - previous["settle_diff"]
+            if abs(delta) >= 5e-5:
+                text += (f"; {hours_text(newly)} just settled at RT ${abs(delta):.4f} "
+                         f"{'below' if delta < 0 else 'above'} the estimate")
     else:
         text = f"cost settled + estimated ${total:.4f} {run}"
         if parts:

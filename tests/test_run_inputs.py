@@ -88,8 +88,12 @@ def test_local_file_once_and_missed_hours(tmp, run_cli):
                 f"used ${run_cost:.4f}; 3 hours missed (cost unknown)")
     # QA2 D6: the console line leads with the total that never drops (the price used), then the
     # settled + estimated total by that name
+    # and names the hours settled since the line before, with how far RT came out from the estimate
+    # (06:00 settled by the second run, 07:00 now)
+    delta = steps[1]["cost_settled_usd"] - steps[1]["cost_hour_usd"]
     assert (f"cost at the price used ${run_cost:.4f} over 3 hours run; cost settled + estimated "
-            f"${settled + estimate:.4f} ({parts}); 3 hours missed (cost unknown)") in out
+            f"${settled + estimate:.4f} ({parts}); 1 hour just settled at RT ${abs(delta):.4f} "
+            f"{'below' if delta < 0 else 'above'} the estimate; 3 hours missed (cost unknown)") in out
     code, out, err = run_cli("run-report", tmp / "run.sqlite", "-o", tmp / "report.xlsx")
     assert code == 0, err
     assert out.strip().endswith(headline)

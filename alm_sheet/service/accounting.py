@@ -70,10 +70,11 @@ def _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events, model=Non
                                               model.outdoor_coupling, model.heat_gain_f))
 
 
-def format_row(row: dict, tz=None, counts=None) -> str:
+def format_row(row: dict, tz=None, counts=None, previous=None) -> str:
     """One readable log line per hour (on a DST change day, which hour of how many);
     ``counts`` = :meth:`RunLog.cost_summary` (the headline: settled cost and the estimate), or
-    (hours run, hours missed) for the older total at the price used."""
+    (hours run, hours missed) for the older total at the price used; ``previous`` = the summary
+    of the line before (names hours settled since then)."""
     local = dt.datetime.fromisoformat(row["hour_local"])
     price = row["price_used_per_mwh"]
     when = local.isoformat(" ", "minutes")
@@ -99,7 +100,7 @@ def format_row(row: dict, tz=None, counts=None) -> str:
     else:
         parts.append(f"room {row['temp_end_f']:.2f} °F")
     if isinstance(counts, dict):
-        parts.append(headline_text(counts, console=True))
+        parts.append(headline_text(counts, console=True, previous=previous))
     else:
         parts.append(so_far_text(row["cost_so_far_usd"], *counts) if counts is not None
                      else f"cost at the price used ${row['cost_so_far_usd']:.4f}")

@@ -238,6 +238,7 @@ def run(cfg: RunConfig, clock, until: Optional[dt.datetime] = None, once: bool =
         log.add_event("start", f"service started ({clock.name} clock)", hour_floor(clock.now()))
         adapter = load_adapter(cfg, log)
         reason = None
+        previous = log.cost_summary()  # the line before (hours settled since are named)
         while not stop.is_set():
             now = clock.now().astimezone(UTC)
             last = log.last_hour()
@@ -258,12 +259,16 @@ def run(cfg: RunConfig, clock, until: Optional[dt.datetime] = None, once: bool =
                 while gap < hour:
                     out = missed_row(cfg, log, gap, adapter)
                     if log.append(out.row, out.events):
-                        say(format_row(out.row, cfg.tz, log.cost_summary()))
+                        counts = log.cost_summary()
+                        say(format_row(out.row, cfg.tz, counts, previous))
+                        previous = counts
                         summary.hours += 1
                     gap += HOUR
             out = run_step(cfg, log, hour, clock, stop, adapter)
             if log.append(out.row, out.events):
-                say(format_row(out.row, cfg.tz, log.cost_summary()))
+                counts = log.cost_summary()
+                say(format_row(out.row, cfg.tz, counts, previous))
+                previous = counts
                 summary.hours += 1
             summary.steps += 1
             summary.last_failure = out.failure
