@@ -32,6 +32,36 @@ def twin_room(gamma=-1.1, start="2023-08-15T06:00", t_initial=74.0):
                      dt.datetime.fromisoformat(start).replace(tzinfo=TZ), t_initial)
 
 
+def wait_line(proc, prefix, timeout_s=15.0):
+    """The first line board-sim prints that starts with ``prefix`` (None after ``timeout_s``):
+    a line that never comes fails the test instead of hanging it. Lines are read by a thread
+    (the text stream buffers ahead, so select() on it could miss a line already read)."""
+    import queue
+    import threading
+    import time
+
+    lines = queue.Queue()
+
+    def pump():
+        for text in proc.stdout:
+            lines.put(text)
+        lines.put(None)
+
+    threading.Thread(target=pump, daemon=True).start()
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            line = lines.get(timeout=max(0.01, deadline - time.monotonic()))
+        except queue.Empty:
+            return None
+        if line is None:
+            return None
+        if line.startswith(prefix):
+            return line
+        if time.monotonic() > deadline:
+            return None
+
+
 def log_rows(tmp):
     with RunLog.open(tmp / "run.sqlite", lock=False) as log:
         return log.rows(), log.events(), log.adaptations()
@@ -272,10 +302,8 @@ def test_board_sim_room_command_on_a_pty():
             board.push_schedule([20] * 24, code=4321, now=dt.datetime(2023, 8, 15, 6, 0, 0))
             st = board.read_room(4321, dt.datetime(2023, 8, 15, 7, 0, 0))
         assert st.room_temp_f == pytest.approx(next_temperature_f(76.0, 95.0, 20.0, 0.8, -1.5), abs=0.006)
-        for line in proc.stdout:  # the room's readings are printed beside the board's state lines
-            if line.startswith("room 2023-08-15 07:00:00"):
-                assert f"{st.room_temp_f:.2f} °F; board level 20 relay on" in line
-                break
+        line = wait_line(proc, "room 2023-08-15 07:00:00")  # printed beside the board's state lines
+        assert line is not None and f"{st.room_temp_f:.2f} °F; board level 20 relay on" in line
     finally:
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(10) == 0
@@ -304,10 +332,8 @@ def test_board_sim_room_without_start_starts_at_the_first_clock_the_pc_sets():
         t1 = next_temperature_f(76.0, 95.0, 20.0, 0.8, -1.5)
         assert st1.room_temp_f == pytest.approx(t1, abs=0.006)
         assert st2.room_temp_f == pytest.approx(next_temperature_f(t1, 95.0, 20.0, 0.8, -1.5), abs=0.006)
-        for line in proc.stdout:  # the twin says where the room started
-            if line.startswith("room starts"):
-                assert f"{first:%Y-%m-%d %H:%M:%S} 76.00 °F" in line
-                break
+        line = wait_line(proc, "room starts")  # the twin says where the room started
+        assert line is not None and f"{first:%Y-%m-%d %H:%M:%S} 76.00 °F" in line
     finally:
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(10) == 0
