@@ -488,7 +488,8 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
         ("Discomfort, MPC", result.discomfort_mpc_f_h, "°F·h"),
         *[(f"Cost at RT, {STRATEGY_LABELS[n]}", total[f"{n}_cost_usd"], "$") for n in strategies[4:]],
         *[(f"Discomfort, {STRATEGY_LABELS[n]}", total[f"{n}_discomfort_f_h"], "°F·h") for n in strategies[4:]],
-        ("Outdoor forecast of the controller", result.forecast_name, ""),
+        ("Outdoor forecast of the controller", result.forecast_name,
+         "MPC and day-ahead plan; hindsight and the thermostat see the observed weather"),
         ("Hours", result.n_hours, "h"),
         ("RT hours filled", int(result.rt_filled.sum()), "h"),
     ]
@@ -510,6 +511,12 @@ def write_scorecard_workbook(result: MpcResult, rows, target, info: dict):
         value = getattr(o, key)
         ss.append([key, "(model)" if value is None and key.startswith("plant") else
                    "all known" if value is None else value])
+    # What the controller knew, so the scorecard can be reproduced from its own Summary.
+    forecast = o.forecast
+    source = getattr(forecast, "source", None)
+    ss.append(["forecast", str(getattr(source, "path", None) or getattr(forecast, "name", forecast))])
+    for key in ("measurement_noise_f", "noise_seed", "adapt", "adapt_forgetting", "adapt_min_hours"):
+        ss.append([key, getattr(o, key)])
     ss.append(["solver", result.solver])
     ss.append([])
     ss.append(["Data"])
@@ -572,6 +579,8 @@ def write_adaptation_sheet(wb, updates, title="Adaptation", kpis=()):
         row = u.as_row()
         _append(ws, [row[c] if not (isinstance(row[c], float) and row[c] != row[c]) else None
                      for c in ADAPT_COLUMNS])
+        if hasattr(row["when"], "year"):  # the hour's start: a date-time cell
+            ws.cell(ws.max_row, 1).number_format = "yyyy-mm-dd hh:mm"
     ws.column_dimensions["A"].width = 28
     ws.column_dimensions["D"].width = 40
     return ws

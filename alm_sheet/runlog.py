@@ -57,7 +57,7 @@ STEP_COLUMNS = (
     ("rt_settled_per_mwh", "REAL", "RT price settled ($/MWh)", "0.00"),
     ("window_forecast_h", "INTEGER", "Window hours forecast", "0"),
     ("t_out_f", "REAL", "Outdoor temp. (°F)", "0.0"),
-    ("temp_start_f", "REAL", "Room temp. at start (°F, estimate)", "0.00"),
+    ("temp_start_f", "REAL", "Room temp. at start, used (°F: measured, else the model's estimate)", "0.00"),
     ("temp_end_f", "REAL", "Room temp. at end (°F, estimate)", "0.00"),
     ("plan_made_utc", "TEXT", "Plan made at (UTC)", "@"),
     ("objective_usd", "REAL", "Window optimum ($)", "0.0000"),
@@ -70,7 +70,7 @@ STEP_COLUMNS = (
     ("board_level", "INTEGER", "Board level (status)", "0"),
     ("board_mode", "TEXT", "Board mode", "@"),
     ("cost_hour_usd", "REAL", "Cost of the hour ($)", "0.0000"),
-    ("cost_so_far_usd", "REAL", "Cost so far, hours run ($)", "0.0000"),
+    ("cost_so_far_usd", "REAL", "Cost at the price used so far, hours run ($)", "0.0000"),
     ("discomfort_hour_f_h", "REAL", "Discomfort (°F·h)", "0.000"),
     ("discomfort_so_far_f_h", "REAL", "Discomfort so far, hours run (°F·h)", "0.000"),
     ("events", "TEXT", "Events", "@"),
@@ -282,7 +282,9 @@ class RunLog:
             "coalesce(sum(cost_settled_usd IS NOT NULL), 0) AS settled_h, "
             "coalesce(sum(CASE WHEN cost_settled_usd IS NULL THEN cost_hour_usd END), 0) AS estimate, "
             "coalesce(sum(cost_settled_usd IS NULL), 0) AS estimate_h, "
-            "coalesce(sum(power_sent_kw IS NULL), 0) AS power_estimated_h, count(*) AS run_h "
+            "coalesce(sum(power_sent_kw IS NULL), 0) AS power_estimated_h, count(*) AS run_h, "
+            "coalesce(sum(cost_hour_usd), 0) AS price_used, "
+            "coalesce(sum(cost_settled_usd - cost_hour_usd), 0) AS settle_diff "
             "FROM steps WHERE kind = 'step'").fetchone()
         missed = self.conn.execute("SELECT count(*) FROM steps WHERE kind = 'missed'").fetchone()[0]
         return {**dict(r), "missed_h": missed}
@@ -379,34 +381,66 @@ def settings_json(settings: Settings) -> str:
 
 # ------------------------------------------------------------------------------- report
 
+def hours_text(n, what="hour") -> str:
+    """'1 hour', '3 hours'."""
+    return f"{n} {what}{'' if n == 1 else 's'}"
+
+
 def so_far_text(cost_usd, hours_run, hours_missed) -> str:
-    """'cost so far $X over N hours run; M hours missed (cost unknown)' (the last part only
-    when some hour was missed): the total never hides the hours it does not cover."""
-    text = f"cost so far ${cost_usd or 0.0:.4f} over {hours_run} hours run"
+    """'cost at the price used $X over N hours run; M hours missed (cost unknown)' (the last part
+    only when some hour was missed): the total never hides the hours it does not cover."""
+    text = f"cost at the price used ${cost_usd or 0.0:.4f} over {hours_text(hours_run)} run"
     if hours_missed:
-        text += f"; {hours_missed} hours missed (cost unknown)"
+        text += f"; {hours_text(hours_missed)} missed (cost unknown)"
     return text
 
 
-def headline_text(summary: dict) -> str:
-    """The run's cost headline: settled cost once the RT price is known, the rest labelled as an
-    estimate, e.g. 'cost so far $20.8412 over 24 hours run: $19.9012 settled at RT (23 h) +
-    $0.9400 estimated at the price used (1 h not settled yet); 2 hours missed (cost unknown)'."""
+def headline_text(summary: dict, console: bool = False, previous: Optional[dict] = None) -> str:
+    """The run's cost headline. Two totals, each with one name everywhere:
+
+    - **cost settled + estimated**: settled at RT once the RT price is known, the hours not
+      settled yet at the price used (the best estimate of the bill; it can go down when an
+      hour settles lower than estimated);
+    - **cost at the price used**: Σ price used × power (``cost_so_far_usd``, the Run sheet's
+      column; it never goes down while the AC runs at non-negative prices).
+
+    ``console=False`` (run-report's "In short"), e.g. 'cost settled + estimated $20.8412 over 24
+    hours run: $19.9012 settled at RT (23 h) + $0.9400 estimated at the price used (1 h not
+    settled yet); cost at the price used $21.0021; 2 hours missed (cost unknown)'.
+    ``console=True`` (each hour's line) leads with the cost at the price used, so the first
+    figure of the line never drops, then the settled + estimated total with its parts; with the
+    ``previous`` line's summary, hours settled since then are named with how far their RT cost
+    came out from the estimate (why the settled + estimated total can go down)."""
     s = summary
     total = s["settled"] + s["estimate"]
-    text = f"cost so far ${total:.4f} over {s['run_h']} hours run"
-    if s["run_h"]:
-        parts = []
-        if s["settled_h"]:
-            parts.append(f"${s['settled']:.4f} settled at RT ({s['settled_h']} h)")
-        if s["estimate_h"]:
-            parts.append(f"${s['estimate']:.4f} estimated at the price used ({s['estimate_h']} h not settled yet)")
-        text += ": " + " + ".join(parts)
+    parts = []
+    if s["settled_h"]:
+        parts.append(f"${s['settled']:.4f} settled at RT ({s['settled_h']} h)")
+    if s["estimate_h"]:
+        parts.append(f"${s['estimate']:.4f} estimated at the price used ({s['estimate_h']} h not settled yet)")
+    run = f"over {hours_text(s['run_h'])} run"
+    used = s.get("price_used")
+    if console and used is not None:
+        text = f"cost at the price used ${used:.4f} {run}; cost settled + estimated ${total:.4f}"
+        if parts:
+            text += " (" + " + ".join(parts) + ")"
+        newly = s["settled_h"] - previous["settled_h"] if previous and "settle_diff" in previous else 0
+        if newly > 0:
+            delta = s["settle_diff"] - previous["settle_diff"]
+            if abs(delta) >= 5e-5:
+                text += (f"; {hours_text(newly)} just settled at RT ${abs(delta):.4f} "
+                         f"{'below' if delta < 0 else 'above'} the estimate")
+    else:
+        text = f"cost settled + estimated ${total:.4f} {run}"
+        if parts:
+            text += ": " + " + ".join(parts)
+        if used is not None and s["run_h"]:
+            text += f"; cost at the price used ${used:.4f}"
     if s["power_estimated_h"]:
         text += f"; {s['power_estimated_h']} h with no push acknowledged (the power the board ran on its own " \
                 "is an estimate)"
     if s["missed_h"]:
-        text += f"; {s['missed_h']} hours missed (cost unknown)"
+        text += f"; {hours_text(s['missed_h'])} missed (cost unknown)"
     return text
 
 
@@ -442,7 +476,9 @@ def mpc_result_from_log(log: RunLog):
     rt = np.where(np.isnan(rt_raw), used, rt_raw)
     t_out = col("t_out_f", float(np.nanmean(col("t_out_f"))) if any(r["t_out_f"] is not None for r in rows) else 85.0)
     power = col("power_est_kw", 0.0)
-    temp = col("temp_end_f", settings.t_initial_f)
+    # The room at each hour's end: measured where the next hour started from a measurement,
+    # else the model's prediction (the MPC sheet's room column and its discomfort).
+    temp = np.where(np.isnan(measured_end_f(rows)), col("temp_end_f", settings.t_initial_f), measured_end_f(rows))
     cmin = np.full(n, settings.comfort_min_f)
     cmax = np.full(n, settings.comfort_max_f)
     hours = [dt.datetime.fromisoformat(r["hour_local"]).replace(tzinfo=None) for r in rows]
@@ -460,7 +496,10 @@ def mpc_result_from_log(log: RunLog):
             snap_fc[i, :min(horizon, len(flags))] = flags[:horizon]
     day, _ = calendar(hours)
     t0 = rows[0]["temp_start_f"] if rows[0]["temp_start_f"] is not None else settings.t_initial_f
-    base = soft.with_values(t_initial_f=float(t0))
+    adapted = last_adapted_model(log)
+    # The comparisons run on the best model of the room there is: the last one adaptation
+    # accepted (it was in use from then on), else the workbook's.
+    base = soft.with_values(t_initial_f=float(t0), **(adapted or {}))
     p_da, temp_da = day_ahead_plan(base, base, da, t_out, cmin, cmax, day, "highs", heat_gain_f=gain,
                                    plant_heat_gain_f=gain)
     p_hind, _ = solve_power(base, rt, t_out, cmin, cmax, "highs", heat_gain_f=gain)
@@ -473,7 +512,7 @@ def mpc_result_from_log(log: RunLog):
                                         **s.drive(gain))
     publish = meta.get("da_publish_hour", "14")
     options = MpcOptions(horizon_h=horizon, da_publish_hour=None if publish == "None" else int(publish),
-                         solver="highs")
+                         solver="highs", **{f"plant_{k}": v for k, v in (adapted or {}).items()})
     return MpcResult(
         hour_start=hours, price_da=da, price_rt=rt, rt_filled=np.isnan(rt_raw), price_known=used,
         power_kw=power, temp_f=temp, comfort_min_f=cmin, comfort_max_f=cmax, objective=col("objective_usd"),
@@ -481,12 +520,44 @@ def mpc_result_from_log(log: RunLog):
         snapshot_price=snap_price, snapshot_forecast=snap_fc, power_da_plan_kw=p_da, temp_da_plan_f=temp_da,
         power_perfect_kw=p_hind, temp_perfect_f=temp_hind, power_inelastic_kw=p_in, temp_inelastic_f=temp_in,
         day=day, settings=settings, options=options, solver=meta.get("solver", "highs"), heat_gain_f=gain,
+        forecast_name="the service's own (the Run sheet's outdoor temperatures)",
         notes=([f"{int(np.isnan(rt_raw).sum())} hour(s) not settled at RT yet: priced at the price used"]
                if np.isnan(rt_raw).any() else [])
+        + ([f"{int(np.isfinite(measured_end_f(rows)).sum())} of {n} hour(s) end at a measured room temperature: "
+            "the room column and the discomfort use it there, the model's prediction elsewhere"]
+           if np.isfinite(measured_end_f(rows)).any() else [])
+        + ([f"the comparisons (day-ahead plan, hindsight, thermostat) run on the model adaptation last accepted "
+            f"({', '.join(f'{k} {v:g}' for k, v in adapted.items())}), not the workbook's"] if adapted else [])
         + ([f"{missed} hour(s) missed (service not running): the MPC columns there use the power the board "
             "was assumed to run (its last plan or the thermostat), an estimate; the Run sheet leaves their cost "
             "empty (unknown)"] if missed else []),
     )
+
+
+def measured_end_f(rows) -> np.ndarray:
+    """Per logged hour k, the room temperature measured at its end — the start of hour k+1 when
+    that hour was measured (NaN otherwise, and for the last hour), °F."""
+    out = np.full(len(rows), np.nan)
+    for k in range(len(rows) - 1):
+        value = rows[k + 1].get("room_temp_measured_f") if hasattr(rows[k + 1], "get") else \
+            rows[k + 1]["room_temp_measured_f"]
+        if value is not None:
+            out[k] = float(value)
+    return out
+
+
+def last_adapted_model(log) -> Optional[dict]:
+    """{epsilon, gamma_f_per_kw, outdoor_coupling, heat_gain_f} of the last model online adaptation
+    accepted (the candidate of its check), or None."""
+    try:
+        accepted = [a for a in log.adaptations() if a["accepted"]]
+    except Exception:  # a log without the adaptation table  # noqa: BLE001
+        return None
+    if not accepted:
+        return None
+    a = accepted[-1]
+    values = {k: a[f"cand_{k}"] for k in ("epsilon", "gamma_f_per_kw", "outdoor_coupling", "heat_gain_f")}
+    return {k: float(v) for k, v in values.items() if v is not None} or None
 
 
 RUN_SHEET = "Run"
@@ -521,6 +592,16 @@ def write_report(log_path, target, now=None):
     acked = [r for r in rows if r["level_sent"] is not None]
     # Hours run only: a missed hour's cost is unknown (NULL), never counted as $0.
     cost = float(sum(r["cost_hour_usd"] or 0.0 for r in steps))
+    # Discomfort of the hours whose end was measured (the next hour's start), from the measurement.
+    from .thermal import discomfort_f_h
+
+    settings = result.settings
+    ends = measured_end_f(rows)
+    is_step = np.array([r["kind"] == "step" for r in rows])
+    ok = np.isfinite(ends) & is_step
+    measured_h = int(ok.sum())
+    measured_disc = float(discomfort_f_h(ends[ok], settings.comfort_min_f, settings.comfort_max_f).sum()) \
+        if measured_h else None
     summary = (
         ("ISO / location", f"{meta.get('iso', '')} {meta.get('location', '')}".strip(), ""),
         ("Board port", meta.get("port", ""), ""),
@@ -529,11 +610,16 @@ def write_report(log_path, target, now=None):
         ("Hours missed (service not running; cost and discomfort unknown)", missed, "h"),
         ("Hours with the plan acknowledged by the board", len(acked), "h"),
         ("Events (failures and notices)", len(events), ""),
-        ("Cost so far, hours run (Σ price used × power of the level sent, else of the estimate)", cost, "$"),
+        ("Cost at the price used, hours run (Σ price used × power of the level sent, else of the estimate)", cost,
+         "$"),
+        ("Cost settled + estimated, hours run (settled at RT + estimate at the price used)",
+         costs["settled"] + costs["estimate"], "$"),
         ("Cost at settled RT prices, hours settled", costs["settled"], "$"),
         ("Hours settled at RT", costs["settled_h"], "h"),
         ("Estimate at the price used, hours not settled yet", costs["estimate"], "$"),
-        ("Discomfort so far, hours run (estimate)", float(sum(r["discomfort_hour_f_h"] or 0.0 for r in steps)),
+        ("Discomfort so far, hours run (model estimate from each hour's start)",
+         float(sum(r["discomfort_hour_f_h"] or 0.0 for r in steps)), "°F·h"),
+        (f"Discomfort so far, measured ({measured_h} h end at a measured room temperature)", measured_disc,
          "°F·h"),
         ("In short", headline_text(costs), ""),
         ("First hour", rows[0]["hour_local"], ""),
@@ -565,6 +651,19 @@ def write_report(log_path, target, now=None):
     ws.freeze_panes = f"C{header_row + 1}"
     for j in range(2, len(STEP_COLUMNS) + 1):
         ws.column_dimensions[col_letter(j)].width = 14
+    if any(r.get("room_temp_measured_f") is not None for r in rows):
+        # The room as measured against the model's prediction for the same hour start.
+        from openpyxl.chart import Reference
+
+        from .charts import line_chart
+
+        col = {c[0]: j for j, c in enumerate(STEP_COLUMNS, start=1)}
+        last = header_row + len(rows)
+        cats = Reference(ws, min_col=col["hour_local"], min_row=header_row + 1, max_row=last)
+        chart = line_chart(ws, "Room temperature at the hour's start: measured and predicted", "°F",
+                           [col["room_temp_measured_f"], col["room_temp_predicted_f"]], header_row, last, cats,
+                           x_title="Hour", size=(7.5, 16))
+        ws.add_chart(chart, "E3")
 
     es = wb.create_sheet(EVENTS_SHEET)
     es.append(["Hour (UTC)", "Logged at (UTC)", "Kind", "Message"])

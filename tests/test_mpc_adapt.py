@@ -49,6 +49,8 @@ def test_adaptation_wins_back_three_quarters_of_what_a_wrong_gamma_costs(tmp_pat
     header = next(i for i, r in enumerate(ad) if r[0] == "when")
     checks = [dict(zip(ad[header], r)) for r in ad[header + 1:]]
     assert len(checks) == 14 * 24 - 48 + 1  # every hour from the 48th on, accepted or not, with the reason
+    # QA2 D14: "when" is a date-time cell (the hour the check was made), not text
+    assert checks[0]["when"] == dt.datetime(2023, 8, 2, 23, 0) and isinstance(checks[-1]["when"], dt.datetime)
     accepted = [c for c in checks if c["accepted"]]
     assert accepted and all(c["rmse_candidate_f"] < c["rmse_current_f"] for c in accepted)
     assert accepted[-1]["gamma_f_per_kw"] == pytest.approx(-1.1, abs=0.02)
@@ -56,6 +58,13 @@ def test_adaptation_wins_back_three_quarters_of_what_a_wrong_gamma_costs(tmp_pat
     summary = {r[0]: r[1] for r in wb["Summary"].iter_rows(values_only=True) if r and r[0]}
     assert summary["Outdoor forecast of the controller"] == "persistence"
     assert summary["Discomfort, MPC adapting its model"] == pytest.approx(d_adapt)
+    # QA2 D12: the Summary records what the controller knew, so the card can be reproduced
+    assert (summary["forecast"], summary["adapt"], summary["adapt_forgetting"], summary["adapt_min_hours"],
+            summary["measurement_noise_f"], summary["noise_seed"]) == ("persistence", True, 0.99, 48, 0, 0)
+    # QA2 D11: the headline puts each strategy's discomfort beside its cost
+    d_da, d_hind = (float(total[f"{s}_discomfort_f_h"]) for s in ("da_plan", "hindsight"))
+    assert f"day-ahead plan ${float(total['da_plan_cost_usd']):,.2f} / {d_da:.2f} °F·h" in printed
+    assert f"hindsight ${float(total['hindsight_cost_usd']):,.2f} / {d_hind:.2f} °F·h" in printed
     hours = list(wb["Hours"].iter_rows(values_only=True))
     assert "mpc_adapt_power_kw" in hours[0] and "mpc_true_temp_f" in hours[0]
 
@@ -144,6 +153,8 @@ def test_forecast_file_is_used_by_issue_time_and_falls_back_to_persistence(tmp_p
     summary = {r[0]: r[1] for r in openpyxl.load_workbook(tmp_path / "c.xlsx")["Summary"].iter_rows(values_only=True)
                if r and r[0]}
     assert summary["Outdoor forecast of the controller"] == "file"
+    # QA2 D12: which file, in the settings and in the files row
+    assert summary["forecast"] == str(path) and f"forecast {path}" in summary["files"]
     lines = path.read_text().splitlines()
     lines[5] = lines[5].replace("+00:00,", ",", 1)  # an issue time without its UTC offset
     path.write_text("\n".join(lines) + "\n")
@@ -155,7 +166,8 @@ def test_forecast_file_is_used_by_issue_time_and_falls_back_to_persistence(tmp_p
     assert not (tmp_path / "d.xlsx").exists()
     code = main(["backtest", "--prices", str(ERCOT), "--weather", str(TEXAS), "--location", "HB_HOUSTON",
                  "--start", "2023-08-01", "--days", "3", "--forecast", "tomorrow", "--no-progress"])
-    assert code == 2 and "--forecast 'tomorrow'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert code == 2 and "--forecast 'tomorrow'" in err and err.count("--forecast") == 1, err  # QA2 D14
 
 
 def test_measurement_noise_is_seeded_and_only_the_controller_sees_it():
@@ -205,5 +217,60 @@ def test_mpc_forecast_file_on_a_workbook_ignores_issues_older_than_three_days(tm
         code = main(["mpc", str(book), "-o", str(tmp_path / "out.xlsx"), "--forecast", str(path)])
         assert code == 0
         # Windows starting 00:00..04:00 of the issue day see the 05:00 forecast (5 window hours).
-        assert f"note: outdoor forecast file: {fallback} window hour(s) had no issued forecast" in \
+        assert f"note: outdoor forecast file: {fallback} window hour(s) of the MPC had no issued forecast" in \
             capsys.readouterr().out
+    # QA2 D13: the count is the MPC's windows, not 3× that with the adapting and true-plant loops
+    code = main(["mpc", str(hot), "-o", str(tmp_path / "out.xlsx"), "--forecast", str(path), "--adapt",
+                 "--plant-gamma", "-1.1"])
+    assert code == 0
+    assert f"note: outdoor forecast file: {24 * 23} window hour(s) of the MPC had" in capsys.readouterr().out
+
+
+def test_the_day_ahead_plan_uses_the_controllers_forecast_not_the_observed_weather():
+    """QA2 D7: the open-loop plan made at midnight knew the whole day's observed weather, an
+    information advantage over the MPC it is compared with."""
+    settings, season = _season()
+    h = season.hourly
+    # Hours from 100 (04:00 of day 5) 30 °F warmer: a midnight plan of day 5 can only know that
+    # with a perfect forecast; with persistence it plans day 5 on day 4's temperatures.
+    changed = dataclasses.replace(h, t_out_f=np.where(np.arange(h.n_hours) >= 100, h.t_out_f + 30.0, h.t_out_f))
+    for kind in ("persistence", "perfect"):
+        a = run_mpc(settings, h, MpcOptions(forecast=kind))
+        b = run_mpc(settings, changed, MpcOptions(forecast=kind))
+        same = np.array_equal(a.power_da_plan_kw[:120], b.power_da_plan_kw[:120])
+        assert same == (kind == "persistence"), kind
+    persist = run_mpc(settings, h, MpcOptions(forecast="persistence"))
+    assert not np.array_equal(persist.power_da_plan_kw, a.power_da_plan_kw)  # a: the perfect one
+
+
+def test_a_clipped_beta_refits_the_rest_and_names_the_estimate():
+    """QA2 D14: β clipped to 1 kept g as fitted with β > 1, shifting β·Tout + g by (β − 1)·Tout;
+    the reason printed 'β 1.0000 clipped to 1' for an estimate just above 1."""
+    over = ThermalModel(0.8, -1.1, 1.2, -15.0)  # a room whose best fit has β above its bound
+    rng = np.random.default_rng(1)
+    data, temp = [], 74.0
+    for k in range(80):
+        t_out, p = 88 + 6 * np.sin(2 * np.pi * k / 24), rng.uniform(0, 15)
+        nxt = float(over.predict(temp, t_out, p))
+        data.append((temp, t_out, p, nxt))
+        temp = nxt if 68 < nxt < 80 else 74.0
+    ad = OnlineAdapter(ThermalModel(0.8, -1.5), min_hours=24, window_h=24)
+    checks = [u for u in (ad.observe(*row) for row in data) if u is not None]
+    import re
+
+    u = checks[0]
+    assert u.accepted and re.search(r"β 1\.1\d{3,} clipped to 1, ε, γ and g re-fitted with it", u.reason), u.reason
+    assert u.candidate.outdoor_coupling == 1.0
+    raw = ThermalModel.from_regression(ad.theta)
+    naive = ThermalModel(raw.epsilon, raw.gamma_f_per_kw, 1.0, raw.heat_gain_f)  # clipping β alone
+    assert ad.rmse_f(ad.model) < 0.2 * ad.rmse_f(naive)
+
+
+def test_a_forecast_row_not_ahead_of_its_issue_is_named_in_a_note(tmp_path, capsys):
+    """QA2 D13: a forecast issued after its target hour was silently unused."""
+    path = tmp_path / "fc.csv"
+    path.write_text("issued,timestamp,temp_f\n2023-08-15T06:00:00-05:00,2023-08-15T09:00:00-05:00,90\n"
+                    "2023-08-15T08:00:00-05:00,2023-08-15T07:00:00-05:00,88\n")
+    hot = SAMPLES / "ercot_houston_2023-08-15_hot.xlsx"
+    assert main(["mpc", str(hot), "-o", str(tmp_path / "out.xlsx"), "--forecast", str(path)]) == 0
+    assert f"1 row(s) (the first at {path}:3) forecast an hour that does not start after" in capsys.readouterr().out

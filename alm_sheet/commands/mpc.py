@@ -75,8 +75,8 @@ def _forecast(text):
     if text in FORECAST_KINDS:
         return text
     if not Path(text).is_file():
-        raise InputError(f"--forecast {text!r}: expected perfect, persistence or a forecast CSV file "
-                         "(no such file)", where="--forecast")
+        raise InputError("expected perfect, persistence or a forecast CSV file (no such file)",
+                         where=f"--forecast {text!r}")
     return text
 
 
@@ -160,7 +160,8 @@ def cmd_backtest(args):
         "location": args.location,
         "rt_location": args.rt_location or args.location,
         "station": season.station,
-        "files": "; ".join(season.sources),
+        "files": "; ".join(list(season.sources) + ([f"forecast {args.forecast}"] if args.forecast not in
+                                                   (None, "perfect", "persistence") else [])),
         "rt_hours_missing": season.rt_missing,
         "weather_hours_filled": season.weather_filled,
         "settings_from": args.settings or "defaults",
@@ -174,10 +175,13 @@ def cmd_backtest(args):
         write_scorecard_csv(rows, csv_tmp)
         write_scorecard_workbook(result, rows, target, info)
     total = rows[-1]
-    print(f"{args.location} {args.start} +{args.days} d ({result.n_hours} h): cost at RT — inelastic "
-          f"${total['inelastic_cost_usd']:,.2f}, day-ahead plan ${total['da_plan_cost_usd']:,.2f}, "
-          f"MPC ${total['mpc_cost_usd']:,.2f} ({total['mpc_savings_pct']:.1f} % saved), hindsight "
-          f"${total['hindsight_cost_usd']:,.2f}; MPC discomfort {total['mpc_discomfort_f_h']:.2f} °F·h")
+    # Every strategy with its discomfort: a cheaper one may simply have let the room out of the zone.
+    def both(name):
+        return f"${total[f'{name}_cost_usd']:,.2f} / {total[f'{name}_discomfort_f_h']:.2f} °F·h"
+
+    print(f"{args.location} {args.start} +{args.days} d ({result.n_hours} h): cost at RT / discomfort — inelastic "
+          f"{both('inelastic')}, day-ahead plan {both('da_plan')}, MPC {both('mpc')} "
+          f"({total['mpc_savings_pct']:.1f} % saved), hindsight {both('hindsight')}")
     _print_compare(result, total)
     if profile:
         print(f"  comfort by hour of day from {profile.source}")
