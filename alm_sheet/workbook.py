@@ -341,8 +341,7 @@ def input_print_layout(wb, n_hours):
     from .printing import fit_to_page_width
 
     if C.INPUTS_SHEET in wb.sheetnames:
-        inputs = wb[C.INPUTS_SHEET]
-        fit_to_page_width(inputs, "E", inputs.max_row, landscape=True)
+        inputs_print_layout(wb[C.INPUTS_SHEET])
     if C.HOURLY_SHEET in wb.sheetnames:
         from openpyxl.styles import Alignment
 
@@ -352,6 +351,14 @@ def input_print_layout(wb, n_hours):
         for col in C.HOURLY_COLUMNS:  # long headers on two lines, not cut by the next column
             hs[f"{col.letter}{C.HOURLY_HEADER_ROW}"].alignment = Alignment(wrap_text=True, vertical="bottom")
         hs.row_dimensions[C.HOURLY_HEADER_ROW].height = 30
+
+
+def inputs_print_layout(inputs):
+    """The Inputs sheet one landscape page wide, down to its last used row: Table I and, in the
+    .xlsm/.ods templates, the buttons and the Button status / Board serial port cells below it."""
+    from .printing import fit_to_page_width
+
+    fit_to_page_width(inputs, "E", inputs.max_row, landscape=True)
 
 
 def _results_print_layout(ws, last_row):

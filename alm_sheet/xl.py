@@ -283,7 +283,8 @@ class XlwingsStore:
 
     def draw_charts(self, n_hours):
         """Make the Results charts cover ``n_hours`` rows: the template's charts keep their type,
-        series and axes, only the end row of each series moves (Excel's ``SERIES`` formula).
+        series and axes, only the end row of each series moves (Excel's ``SERIES`` formula; the
+        temperature chart's categories, a row later, keep their offset: :func:`extend_ranges`).
         Line charts are drawn only when the sheet has none. (xlwings on macOS does not expose a
         chart's series; there the charts are left as they are.)"""
         ws = self.book.sheets[C.RESULTS_SHEET]
@@ -304,13 +305,22 @@ class XlwingsStore:
             chart.set_source_data(ws.range(",".join(f"{c}{header}:{c}{last}" for c in letters)))
 
 
-_RANGE_END = re.compile(r"(:\$?[A-Z]{1,3}\$?)(\d+)")
+_RANGE = re.compile(r"(\$?[A-Z]{1,3}\$?)(\d+)(:\$?[A-Z]{1,3}\$?)(\d+)")
 
 
-def extend_ranges(text: str, last_row: int) -> str:
-    """Move the end row of every range in ``text`` (a chart's series formula or range list)
-    to ``last_row``; single cells (the series names in the header row) stay."""
-    return _RANGE_END.sub(lambda m: m.group(1) + str(last_row), text)
+def extend_ranges(text: str, last_row: int, first_row: int = C.RESULTS_FIRST_ROW) -> str:
+    """Make every range in ``text`` (a chart's series formula or range list) cover the table
+    ``first_row``..``last_row``; single cells (the series names in the header row) stay.
+
+    A range that starts ``s`` rows below ``first_row`` ends ``s`` rows below ``last_row``, so it
+    keeps the table's length: the temperature charts' categories are the *next* row's hour starts
+    (T at the end of each hour), one row later than their values. A range starting above the
+    table (the header row) ends at ``last_row``."""
+    def moved(m):
+        offset = max(0, int(m.group(2)) - first_row)
+        return f"{m.group(1)}{m.group(2)}{m.group(3)}{last_row + offset}"
+
+    return _RANGE.sub(moved, text)
 
 
 def _series_collection(chart):

@@ -414,7 +414,7 @@ def build_xlsm_workbook(modules=None, buttons=None, **template_kwargs):
     from openpyxl.styles import Font
 
     from . import contract as C
-    from .workbook import OpenpyxlStore, build_template
+    from .workbook import OpenpyxlStore, build_template, inputs_print_layout
 
     modules = load_modules() if modules is None else modules
     buttons = BUTTONS if buttons is None else buttons
@@ -433,6 +433,7 @@ def build_xlsm_workbook(modules=None, buttons=None, **template_kwargs):
     add_status_cells(OpenpyxlStore(wb, "template"), status_row)
     for row in (status_row, status_row + 1):
         ws.cell(row=row, column=1).font = Font(bold=True)
+    inputs_print_layout(ws)  # the print area takes in the buttons and these cells (the port is an input)
 
     archive = zipfile.ZipFile(io.BytesIO(), "a", zipfile.ZIP_DEFLATED)
     archive.writestr("[Content_Types].xml", _CONTENT_TYPES)

@@ -220,8 +220,10 @@ class UnoStore:
 
 
 def _move_chart_ranges(chart, last_row):
-    """Point every data and category range of ``chart`` (a chart2 document) that starts in the
-    Results table at ``last_row``; labels (single header cells) and everything else stay."""
+    """Make every data and category range of ``chart`` (a chart2 document) cover the Results
+    table up to ``last_row`` (:func:`alm_sheet.xl.extend_ranges`: the temperature chart's
+    categories, one row later than its values, keep that offset); labels (single header cells)
+    and everything else stay."""
     from ..xl import extend_ranges
 
     provider = chart.getDataProvider()
@@ -358,6 +360,7 @@ def add_buttons(doc, location: str = "user"):
     store = UnoStore(doc)
     if store.name_ref(STATUS_NAME) is None:
         add_status_cells(store, row + 1 + 3)  # as in the .xlsm: two rows of buttons, a blank row, the cells
+    _print_through_used_rows(sheet)
     form = doc.createInstance("com.sun.star.form.component.Form")
     form.Name = "alm_buttons"
     forms.insertByName("alm_buttons", form)
@@ -370,7 +373,8 @@ def add_buttons(doc, location: str = "user"):
         pos = uno.createUnoStruct("com.sun.star.awt.Point")
         pos.X, pos.Y = corner.X + 100, corner.Y + 50
         size = uno.createUnoStruct("com.sun.star.awt.Size")
-        size.Width, size.Height = 4200, 900
+        # Within its column (as the .xlsm's buttons are), so a wide button never covers the next one.
+        size.Width, size.Height = min(4200, sheet.getColumns().getByIndex(k).Width - 200), 900
         shape.Position, shape.Size = pos, size
         shape.Name = f"alm_button_{function}"
         shape.setControl(model)
@@ -402,6 +406,20 @@ def add_buttons_here(script_context):
         return 0, f"added buttons {', '.join(captions)} on {C.INPUTS_SHEET}; save as .ods to keep them"
     _alert(script_context.getComponentContext(), doc, message)
     return code, message
+
+
+def _print_through_used_rows(sheet):
+    """Extend the sheet's print area (when it has one) down to its last used row, so the page
+    shows the buttons and the Button status / Board serial port cells below Table I, as the
+    .xlsm's print area does."""
+    areas = list(sheet.getPrintAreas())
+    if not areas:
+        return  # no print area: Calc prints every used cell anyway
+    cursor = sheet.createCursor()
+    cursor.gotoEndOfUsedArea(False)
+    end = cursor.getRangeAddress()
+    areas[0].EndRow = max(areas[0].EndRow, end.EndRow)
+    sheet.setPrintAreas(tuple(areas))
 
 
 def _store_row_below_template(sheet):
