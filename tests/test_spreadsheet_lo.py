@@ -117,7 +117,9 @@ def _chart_page(pdf, tmp, title="AC power: elastic vs inelastic"):
                               text=True, check=True).stdout
         if title in text:
             prefix = tmp / f"{Path(pdf).stem}-page"
-            subprocess.run(["pdftoppm", "-r", "60", "-png", "-f", str(p), "-l", str(p), str(pdf), str(prefix)],
+            # 150 dpi: the three charts share the top of a landscape page with the table (about
+            # 10 x 8 cm each, fit to one page wide), so a coarser image has few pixels of each line.
+            subprocess.run(["pdftoppm", "-r", "150", "-png", "-f", str(p), "-l", str(p), str(pdf), str(prefix)],
                            check=True)
             image = next(tmp.glob(f"{prefix.name}*.png"))
             return text, np.asarray(Image.open(image).convert("RGB")).astype(int)
@@ -135,11 +137,30 @@ def _assert_line_charts_drawn(pdf, tmp, n_hours):
     # 8 series (2 + 4 + 2), each one polyline through every hour; a column chart has none.
     assert _polylines(pdf).count(n_hours) >= 8, sorted(set(_polylines(pdf)))
     coloured = (image.max(axis=2) - image.min(axis=2)) > 60  # series are drawn in colour, text is grey
+    # About 4,000-5,000 pixels of lines (the legend keys alone are about 330): the series are
+    # drawn inside the plots, not just named.
     assert coloured.sum() > 2000
 
 
 def test_results_sheet_prints_with_charts(pressed):
     _assert_line_charts_drawn(pressed["pdf"], pressed["tmp"], 24)
+
+
+def _chart_bottom_rows(path):
+    """1-based row in which each chart of the Results sheet ends, as LibreOffice laid it out and saved it."""
+    rows = []
+    with zipfile.ZipFile(path) as z:
+        for part in (n for n in z.namelist() if re.fullmatch(r"xl/drawings/drawing\d+\.xml", n)):
+            for anchor in re.findall(r"<xdr:twoCellAnchor.*?</xdr:twoCellAnchor>", z.read(part).decode(), re.S):
+                if "drawingml/2006/chart" in anchor:  # a chart, not a button or other shape
+                    rows.append(int(re.search(r"<xdr:to>.*?<xdr:row>(\d+)</xdr:row>", anchor, re.S).group(1)) + 1)
+    return rows
+
+
+def test_calc_keeps_the_charts_above_the_table_header(pressed):
+    """Calc shrinks the rows it writes to; the charts (row 2 down) must still end above the header row."""
+    rows = _chart_bottom_rows(pressed["out"])
+    assert len(rows) == 3 and max(rows) < C.RESULTS_HEADER_ROW, rows
 
 
 def _lo_press(*args, env=None):
@@ -286,8 +307,12 @@ def calc(tmp_path_factory, pressed):
             "lines": proc.stdout.splitlines()}
 
 
+# Figs. 3 and 5 against the hour starts; Fig. 4's temperatures (T at the end of each hour) against
+# the next row's hour start: its categories start a row later, as many as its values.
 def test_source_charts_cover_only_the_template_rows(calc):
-    assert [refs[2] for refs in _chart_refs(calc["source"])] == [["'Results'!$A$19:$A$42"]] * 3
+    assert [refs[2] for refs in _chart_refs(calc["source"])] == [["'Results'!$A$19:$A$42"], ["'Results'!$A$20:$A$43"],
+                                                                  ["'Results'!$A$19:$A$42"]]
+    assert all(v.endswith("$42") for refs in _chart_refs(calc["source"]) for v in refs[1])
 
 
 def test_buttons_survive_saving_and_run_the_script_they_are_bound_to(calc):
@@ -310,9 +335,10 @@ def test_pressed_in_calc_equals_the_cli(calc):
 def test_calc_keeps_the_line_charts_and_moves_their_ranges(calc):
     charts = _chart_refs(calc["out"])
     assert len(charts) == 3
+    assert [cats for _kinds, _values, cats in charts] == [["Results!$A$19:$A$54"], ["Results!$A$20:$A$55"],
+                                                          ["Results!$A$19:$A$54"]]
     for kinds, values, cats in charts:
         assert kinds == ["lineChart"]
-        assert cats == ["Results!$A$19:$A$54"]
         assert values and all(v.endswith("$19:$" + v.split("$")[-2] + "$54") for v in values), values
     summary = ods_summary(calc["ods"])["charts"]
     assert [c[1] for c in summary] == ["chart:line"] * 3
@@ -321,6 +347,8 @@ def test_calc_keeps_the_line_charts_and_moves_their_ranges(calc):
 
 def test_results_sheet_prints_all_hours_as_lines(calc):
     _assert_line_charts_drawn(calc["pdf"], calc["tmp"], 36)
+    rows = _chart_bottom_rows(calc["out"])
+    assert len(rows) == 3 and max(rows) < C.RESULTS_HEADER_ROW, rows
 
 
 def test_calc_template_is_current_and_has_the_buttons(capsys):
@@ -338,12 +366,13 @@ def test_lo_buttons_refuses_other_suffixes(tmp_path, capsys):
 
 
 def test_run_mpc_in_calc_writes_what_alm_sheet_mpc_writes(pressed, tmp_path):
+    """Calc's Run MPC plans as `alm-sheet mpc` does with its defaults (persistence outdoor forecast)."""
     import openpyxl
 
-    from alm_sheet.mpc_sheet import OUTPUT_NAMES, SUMMARY, mpc_workbook
+    from alm_sheet.mpc_sheet import OUTPUT_NAMES, SUMMARY
 
     week = ROOT / "samples" / "ercot_houston_2023-08-10_week_da_rt.xlsx"
-    expected = mpc_workbook(week, tmp_path / "cli.xlsx")
+    assert main(["mpc", str(week), "-o", str(tmp_path / "cli.xlsx")]) == 0
     out = tmp_path / "calc.xlsx"
     proc = subprocess.run([sys.executable, "-m", "alm_sheet.cli", "lo-press", str(week), "--button", "run_mpc", "-o",
                            str(out), "--profile", str(pressed["profile"])], capture_output=True, text=True, cwd=ROOT)
@@ -365,7 +394,7 @@ def test_run_mpc_in_calc_writes_what_alm_sheet_mpc_writes(pressed, tmp_path):
         assert all(_close(x, y) or (x in (None, "") and y in (None, "")) for x, y in zip(a, b)), (name, a[:3], b[:3])
         if name in numeric:
             assert isinstance(b[0], (int, float)), name
-    assert expected.cost_realized_rt == pytest.approx(calc["MPC"]["B4"].value, rel=1e-12)
+    assert cli["MPC"]["B4"].value == pytest.approx(calc["MPC"]["B4"].value, rel=1e-12)
 
 
 def test_new_ods_is_the_calc_template_with_its_buttons(tmp_path, run_cli):

@@ -341,21 +341,29 @@ def test_xlwings_store_moves_the_template_charts_to_all_hours(tmp_path):
     assert ok and message.startswith("optimized 36 h")
     assert [c.name for c in charts] == ["Chart 1", "Chart 2", "Chart 3"]  # kept, none added
     after = [[s.Formula for s in c._series] for c in charts]
-    assert after == [[f.replace("$42", "$54") for f in fs] for fs in before]
+    # Every range now covers the 36 rows; Fig. 4's categories (the hour ends) keep starting a row later.
+    assert before[1][0] == "=SERIES('Results'!D18,'Results'!$A$20:$A$43,'Results'!$D$19:$D$42,1)"
+    assert after == [[f.replace("$42", "$54").replace("$43", "$55") for f in fs] for fs in before]
     assert [len(fs) for fs in after] == [2, 4, 2]  # the price series on the second axis stays
 
 
-def test_press_run_mpc_writes_what_alm_sheet_mpc_writes(tmp_path):
+def test_press_run_mpc_writes_what_alm_sheet_mpc_writes(tmp_path, capsys):
+    """The button plans as `alm-sheet mpc` does with its defaults (persistence outdoor forecast)."""
     from alm_sheet.mpc_sheet import OUTPUT_NAMES, mpc_workbook
 
     week = Path(__file__).resolve().parents[1] / "samples" / "ercot_houston_2023-08-10_week_da_rt.xlsx"
     cli = tmp_path / "cli.xlsx"
-    expected = mpc_workbook(week, cli)
+    capsys.readouterr()
+    assert main(["mpc", str(week), "-o", str(cli)]) == 0
+    printed = capsys.readouterr().out.splitlines()
     book = _Book(open_workbook(week), week.name)
     ok, message = xl.press("run_mpc", xl.XlwingsStore(book))
     assert ok, message
-    assert message.startswith(f"MPC over 168 h: projected at DA ${expected.cost_projected_da:,.2f}, realized at RT "
-                              f"${expected.cost_realized_rt:,.2f}")
+    assert message.startswith("MPC over 168 h: projected at DA $")
+    assert f"{week}: {message}, discomfort " in printed[0], (message, printed[0])
+    # ... which is not the plan on the observed future (the library's default): the forecast matters here.
+    perfect = mpc_workbook(week, tmp_path / "perfect.xlsx")
+    assert f"realized at RT ${perfect.cost_realized_rt:,.2f}," not in message
     pressed = tmp_path / "pressed.xlsx"
     save_workbook(book.wb, pressed)
     for name in OUTPUT_NAMES:

@@ -187,6 +187,11 @@ class UnoStore:
         sheet = self._sheet(C.RESULTS_SHEET)
         charts = sheet.getCharts()
         last = C.RESULTS_FIRST_ROW + n_hours - 1
+        # The charts (8.2 cm tall from row 2) fit rows 2-17 at Excel's 15-pt rows; Calc shrinks rows
+        # it writes to its optimal 0.45 cm, which pushed the charts onto the header row.
+        rows = sheet.getRows()
+        for r in range(1, C.RESULTS_HEADER_ROW - 1):
+            rows.getByIndex(r).Height = 529  # 1/100 mm: 15 pt
         if charts.getCount():
             for name in charts.getElementNames():
                 _move_chart_ranges(charts.getByName(name).getEmbeddedObject(), last)
