@@ -48,9 +48,13 @@ def _loop_options(p):
     p.add_argument("--measurement-noise-f", type=float, default=0.0, metavar="SIGMA",
                    help="Gaussian noise (°F, one σ) on the controller's view of the room (default 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0)")
-    p.add_argument("--adapt", action="store_true",
-                   help="also run the MPC adapting its model online (recursive least squares; strategy mpc_adapt, "
-                        "every check in the adaptation sheet)")
+    add_adapt_options(p, "also run the MPC adapting its model online (recursive least squares; strategy "
+                         "mpc_adapt, every check in the adaptation sheet)")
+
+
+def add_adapt_options(p, what: str):
+    """--adapt and its two settings, as mpc, backtest and run take them; ``what``: --adapt's help."""
+    p.add_argument("--adapt", action="store_true", help=what)
     p.add_argument("--adapt-forgetting", type=float, default=0.99, metavar="LAMBDA",
                    help="forgetting factor of the adaptation (default 0.99: a memory of about 100 h)")
     p.add_argument("--adapt-min-hours", type=int, default=48,

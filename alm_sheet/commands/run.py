@@ -84,13 +84,10 @@ def register(subparsers):
                    help="readings older than this many minutes are not used (default 30)")
     p.add_argument("--no-board-room", action="store_true",
                    help="do not read the board's room sensor (the model's prediction, or --room-temp)")
-    p.add_argument("--adapt", action="store_true",
-                   help="re-estimate the room model online from the measured hours (recursive least squares; "
-                        "every check in the log's adaptation table)")
-    p.add_argument("--adapt-forgetting", type=float, default=0.99, metavar="LAMBDA",
-                   help="forgetting factor of the adaptation (default 0.99: a memory of about 100 h)")
-    p.add_argument("--adapt-min-hours", type=int, default=48,
-                   help="measured hours before the first model update (default 48)")
+    from .mpc import add_adapt_options
+
+    add_adapt_options(p, "re-estimate the room model online from the measured hours (recursive least squares; "
+                         "every check in the log's adaptation table)")
     p.set_defaults(func=cmd_run)
 
     p = subparsers.add_parser("run-report", help="write the run log as a workbook with the MPC sheet's charts")
