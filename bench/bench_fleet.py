@@ -36,12 +36,27 @@ def child(args):
     from alm_sheet.fleet.engine import make_engine
     from alm_sheet.fleet.run import FleetOptions, run_fleet
 
+    import contextlib
+
     options = FleetOptions(fleet_peak_kw=args.cap)
     with tempfile.TemporaryDirectory() as spool, make_engine(None, args.workers) as engine:
-        t0 = time.perf_counter()
-        result = run_fleet(args.fleet, [str(PRICES)], str(WEATHER), START, args.days, options, engine, spool,
-                           progress=False)
-        elapsed = time.perf_counter() - t0
+        # The workers' own compute time per task (Dask's task stream), to tell a busy machine
+        # (tasks take longer) from a client that cannot feed the workers (workers idle).
+        if hasattr(engine, "client"):
+            from distributed import get_task_stream
+
+            stream = get_task_stream(client=engine.client)
+        else:
+            stream = contextlib.nullcontext()
+        with stream as ts:
+            t0 = time.perf_counter()
+            result = run_fleet(args.fleet, [str(PRICES)], str(WEATHER), START, args.days, options, engine, spool,
+                               progress=False)
+            elapsed = time.perf_counter() - t0
+        compute = 0.0
+        if ts is not None:
+            for task in ts.data:
+                compute += sum(s["stop"] - s["start"] for s in task.get("startstops", ()) if s["action"] == "compute")
         rows = sum(1 for _ in result.rows())
         # The outputs too: the client's memory must stay flat through them as well.
         from alm_sheet.fleet.outputs import write_hourly, write_scorecard_csv, write_workbook
@@ -53,7 +68,7 @@ def child(args):
         seconds_outputs = time.perf_counter() - t1
     out = {"seconds": result.totals["seconds_homes"], "seconds_total": elapsed,
            "seconds_data": result.totals["seconds_data"], "seconds_outputs": seconds_outputs, "home_days": result.totals["home_days"], "rows": rows,
-           "peak_program": float(result.load_program_kw.max()),
+           "peak_program": float(result.load_program_kw.max()), "compute_s": compute,
            "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
     if args.cap:
         out.update(iterations=result.totals["coordination_iterations"],
@@ -106,8 +121,11 @@ def main():
         for workers in (1, 2):
             runs = [run_child(scaling, 1, workers) for _ in range(repeat)]
             rates[workers] = [r["home_days"] / r["seconds"] for r in runs]
+            busy = statistics.median(r["compute_s"] / r["seconds"] / workers for r in runs)
+            per = statistics.median(r["compute_s"] / r["home_days"] * 1000 for r in runs)
             print(f"  {runs[0]['home_days']:>6} home-days, {workers} worker(s): "
-                  f"min {min(rates[workers]):7.1f}  median {statistics.median(rates[workers]):7.1f} home-days/s")
+                  f"min {min(rates[workers]):7.1f}  median {statistics.median(rates[workers]):7.1f} home-days/s; "
+                  f"workers busy {busy:.0%} of the time, {per:.2f} ms of task time per home-day")
         ratio = statistics.median(rates[2]) / statistics.median(rates[1])
         print(f"  scaling 2 vs 1 workers: {ratio:.2f}× (target >= 1.8× on 2 free cores)")
 
