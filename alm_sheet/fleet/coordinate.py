@@ -48,6 +48,8 @@ from ..solvers import OPTIMAL, highs_model, highs_solution, new_highs
 
 DEFAULT_TOL = 1e-3
 DEFAULT_MAX_ITER = 500
+QP_REGULARIZATION = (1e-5, 1e-4, 1e-3)  # tried in turn when a home step hits QP_ITERATION_LIMIT
+QP_ITERATION_LIMIT = 20_000  # a home step takes ~60; a limit in iterations (not seconds) stays deterministic
 
 
 # --------------------------------------------------------------------------- the home step
@@ -75,18 +77,26 @@ def home_step(day: HomeDay, rho: float = 0.0, target_kw=None):
     cols = lp.cols.power
     if rho > 0:
         lp.cost[cols] = lp.cost[cols] - rho * np.asarray(target_kw, dtype=float)
-    h = new_highs()
-    h.passModel(highs_model(lp))
-    if rho > 0:
-        import highspy
+    for regularization in QP_REGULARIZATION:
+        h = new_highs()
+        h.passModel(highs_model(lp))
+        if rho > 0:
+            import highspy
 
-        n = lp.cols.n_hours
-        start = np.zeros(len(lp.cost) + 1, dtype=np.int32)
-        start[cols.start + 1:cols.stop + 1] = np.arange(1, n + 1)
-        start[cols.stop + 1:] = n
-        h.passHessian(len(lp.cost), n, highspy.HessianFormat.kTriangular, start,
-                      np.arange(cols.start, cols.stop, dtype=np.int32), np.full(n, float(rho)))
-    h.run()
+            # HiGHS's active-set QP solver can cycle on these (nearly degenerate) home steps with its
+            # default null-space regularization (1e-7): one sample home ran 160,000 iterations a second.
+            # 1e-5 solves it in ~60; an iteration limit and a retry with more keep a step from hanging.
+            h.setOptionValue("qp_regularization_value", regularization)
+            h.setOptionValue("qp_iteration_limit", QP_ITERATION_LIMIT)
+            n = lp.cols.n_hours
+            start = np.zeros(len(lp.cost) + 1, dtype=np.int32)
+            start[cols.start + 1:cols.stop + 1] = np.arange(1, n + 1)
+            start[cols.stop + 1:] = n
+            h.passHessian(len(lp.cost), n, highspy.HessianFormat.kTriangular, start,
+                          np.arange(cols.start, cols.stop, dtype=np.int32), np.full(n, float(rho)))
+        h.run()
+        if rho == 0 or h.getModelStatus() != highspy.HighsModelStatus.kIterationLimit:
+            break
     solution = highs_solution(h, lp)
     if solution.status != OPTIMAL:
         if rho == 0 and solution.status == "Infeasible":
