@@ -7,6 +7,7 @@ import tempfile
 from pathlib import Path
 
 from ..errors import InputError
+from ..solvers import SOLVER_CHOICES
 
 
 def register(subparsers):
@@ -24,8 +25,8 @@ def register(subparsers):
     p.add_argument("--timezone", help="IANA zone of the days (default: the UTC offset of the price file)")
     p.add_argument("--strategy", choices=STRATEGIES, default="day-ahead",
                    help="day-ahead: each day planned at midnight on DA prices (default); mpc: hourly receding horizon")
-    p.add_argument("--solver", choices=("highs", "cbc"), default="highs",
-                   help="back-end of the day-ahead LPs (default highs; the MPC always uses warm HiGHS)")
+    p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto",
+                   help="back-end of the day-ahead LPs (auto: HiGHS for LPs, CBC for part-load MILPs; the MPC always uses warm HiGHS)")
     p.add_argument("--fleet-peak-kw", type=float, metavar="CAP",
                    help="keep the aggregate load at or below CAP kW in every hour (ADMM coordination)")
     p.add_argument("--coordination-tol", type=float, default=DEFAULT_TOL,
