@@ -126,6 +126,12 @@ RESULT_COLUMNS = (
     Output("result_comfort_max_f", "Comfort highest (°F)", "K", "0.0"),
     Output("discomfort_elastic_hour", "Discomfort (°F·h)", "L", "0.000"),
     Output("comfort_note", "Why outside the zone", "M", "@"),
+    # What the board runs for the levels (min on/off times included; alm_sheet.board.actuation),
+    # right of the plan so the plan's columns keep their letters.
+    Output("energy_board_hour", "Board delivers (kWh)", "N", "0.00"),
+    Output("temp_board_f", "Board temp. (°F)", "O", "0.00"),
+    Output("cost_board_hour", "Board cost ($)", "P", "0.00"),
+    Output("discomfort_board_hour", "Board discomfort (°F·h)", "Q", "0.000"),
 )
 RESULT_BY_NAME = {o.name: o for o in RESULT_COLUMNS}
 
@@ -150,7 +156,19 @@ SUMMARY = (
 )
 SUMMARY_ROW = {name: SUMMARY_FIRST_ROW + i for i, (name, _, _) in enumerate(SUMMARY)}
 
-OUTPUT_NAMES = tuple(o.name for o in RESULT_COLUMNS) + tuple(name for name, _, _ in SUMMARY)
+# Totals of what the board runs, above its columns (label N, value O, unit P): column B's
+# summary fills every row up to the table's header.
+BOARD_SUMMARY_LETTERS = ("N", "O", "P")
+BOARD_SUMMARY = (
+    ("energy_board_kwh", "Board energy", "kWh"),
+    ("cost_board", "Board cost", "$"),
+    ("discomfort_board_f_h", "Board discomfort", "°F·h"),
+    ("board_actuation", "Board actuation", ""),
+)
+BOARD_SUMMARY_ROW = {name: SUMMARY_FIRST_ROW + i for i, (name, _, _) in enumerate(BOARD_SUMMARY)}
+
+OUTPUT_NAMES = tuple(o.name for o in RESULT_COLUMNS) + tuple(name for name, _, _ in SUMMARY) + \
+    tuple(name for name, _, _ in BOARD_SUMMARY)
 
 
 def absolute(sheet: str, letter: str, first_row: int, last_row: Optional[int] = None) -> str:
@@ -173,6 +191,8 @@ def result_ref(name: str, n_hours: int) -> str:
 
 
 def summary_ref(name: str) -> str:
+    if name in BOARD_SUMMARY_ROW:
+        return absolute(RESULTS_SHEET, BOARD_SUMMARY_LETTERS[1], BOARD_SUMMARY_ROW[name])
     return absolute(RESULTS_SHEET, "B", SUMMARY_ROW[name])
 
 
@@ -195,6 +215,9 @@ def summary_formulas(n_hours: int) -> dict:
         "peak_elastic_kw": f"=MAX({col('power_elastic_kw')})",
         "peak_inelastic_kw": f"=MAX({col('power_inelastic_kw')})",
         "discomfort_f_h": f"=SUM({col('discomfort_elastic_hour')})",
+        "energy_board_kwh": f"=SUM({col('energy_board_hour')})",
+        "cost_board": f"=SUM({col('cost_board_hour')})",
+        "discomfort_board_f_h": f"=SUM({col('discomfort_board_hour')})",
         # 1 ¢/kWh = $0.01 per kWh; $/MWh ÷ 1000 = $ per kWh.
         "price_to_dollars": '=IF(OR(SUBSTITUTE(LOWER(price_unit)," ","")="¢/kwh",'
                             'SUBSTITUTE(LOWER(price_unit)," ","")="c/kwh",'

@@ -4,10 +4,11 @@ costs and an explanation of every uncomfortable hour. Pure: no file or solver-sp
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List
+from typing import List, Optional
 
 import numpy as np
 
+from . import actuation
 from .errors import InfeasibleError, SolverError
 from .formulation import build_lp
 from .levels import power_to_level
@@ -38,6 +39,12 @@ class Plan:
     solver: str
     objective: float
     notes: List[str] = field(default_factory=list)  # per hour: '' or why it is uncomfortable
+    # What the board runs for level_elastic (min on/off included): kWh per hour, °F at the end
+    # of each hour, °F·h; None for a plan read back from a workbook without them.
+    energy_board_hour: Optional[np.ndarray] = None
+    temp_board_f: Optional[np.ndarray] = None
+    discomfort_board_hour: Optional[np.ndarray] = None
+    board_actuation: str = ""  # e.g. "relay, min on 3 min, min off 5 min"
 
     @property
     def n_hours(self):
@@ -72,6 +79,22 @@ class Plan:
     @property
     def discomfort_inelastic_f_h(self):
         return float(self.discomfort_inelastic_hour.sum())
+
+    @property
+    def cost_board_hour(self):
+        return hourly_cost(self.price_per_mwh, self.energy_board_hour)  # kWh in 1 h = kW
+
+    @property
+    def energy_board_kwh(self):
+        return float(self.energy_board_hour.sum())
+
+    @property
+    def cost_board(self):
+        return float(self.cost_board_hour.sum())
+
+    @property
+    def discomfort_board_f_h(self):
+        return float(self.discomfort_board_hour.sum())
 
     def comfort_messages(self):
         return [note for note in self.notes if note]
@@ -287,11 +310,15 @@ def make_plan(settings: Settings, hourly: HourlyInputs, solver: str = "cbc") -> 
 
     temp = simulate_temperature_f(s.t_initial_f, hourly.t_out_f, power, s.epsilon, s.gamma_f_per_kw, **s.drive(gain))
     notes = explain_discomfort(s, hourly, power, temp, price)
+    levels = power_to_level(power, s.p_max_kw)
+    board = actuation.board_settings()
+    board_kwh, board_temp = actuation.board_delivery(levels, s.p_max_kw, s.t_initial_f, hourly.t_out_f, s.epsilon,
+                                                     s.gamma_f_per_kw, **s.drive(gain), **board)
     return Plan(
         price_per_mwh=price,
         power_elastic_kw=power,
         temp_elastic_f=temp,
-        level_elastic=power_to_level(power, s.p_max_kw),
+        level_elastic=levels,
         power_inelastic_kw=base_power,
         temp_inelastic_f=base_temp,
         cost_elastic_hour=hourly_cost(price, power),
@@ -304,4 +331,8 @@ def make_plan(settings: Settings, hourly: HourlyInputs, solver: str = "cbc") -> 
         solver=solution.solver,
         objective=float(solution.objective),
         notes=notes,
+        energy_board_hour=board_kwh,
+        temp_board_f=board_temp,
+        discomfort_board_hour=_clean(discomfort_f_h(board_temp, hourly.comfort_min_f, hourly.comfort_max_f)),
+        board_actuation=actuation.describe(**board),
     )

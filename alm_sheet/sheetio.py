@@ -494,13 +494,24 @@ def write_plan(store: CellStore, plan: Plan, hourly: HourlyInputs, solved_at: st
         "discomfort_elastic_hour": plan.discomfort_elastic_hour.tolist(),
         "comfort_note": [safe_text(t) for t in plan.notes],
     }
+    board = plan.energy_board_hour is not None
+    if board:
+        columns.update({"energy_board_hour": plan.energy_board_hour.tolist(),
+                        "temp_board_f": plan.temp_board_f.tolist(),
+                        "discomfort_board_hour": plan.discomfort_board_hour.tolist()})
+        for out in C.RESULT_COLUMNS:  # a workbook from before the board columns has no headers for them
+            if out.name.endswith(("board_hour", "board_f")):
+                store.write_column(sheet, out.letter, C.RESULTS_HEADER_ROW, [out.header])
     for out in C.RESULT_COLUMNS:
         if out.name in columns:
             fmt = hour_format if out.name == "result_hour_start" else out.number_format
             store.write_column(sheet, out.letter, first, columns[out.name], fmt)
     power_el = C.RESULT_BY_NAME["power_elastic_kw"].letter
     power_in = C.RESULT_BY_NAME["power_inelastic_kw"].letter
-    for name, power_letter in (("cost_elastic_hour", power_el), ("cost_inelastic_hour", power_in)):
+    costs = [("cost_elastic_hour", power_el), ("cost_inelastic_hour", power_in)]
+    if board:  # kWh in one hour = average kW
+        costs.append(("cost_board_hour", C.RESULT_BY_NAME["energy_board_hour"].letter))
+    for name, power_letter in costs:
         out = C.RESULT_BY_NAME[name]
         store.write_column(sheet, out.letter, first,
                            [C.hour_cost_formula(first + k, power_letter) for k in range(n)],
@@ -529,8 +540,20 @@ def write_plan(store: CellStore, plan: Plan, hourly: HourlyInputs, solved_at: st
             store.write_column(sheet, "B", row, [safe_text(value) if isinstance(value, str) else value],
                                "0.000" if isinstance(value, float) else None)
         store.set_name(name, C.summary_ref(name))
+    if board:
+        label_l, value_l, unit_l = C.BOARD_SUMMARY_LETTERS
+        for name, label, unit in C.BOARD_SUMMARY:
+            row = C.BOARD_SUMMARY_ROW[name]
+            store.write_column(sheet, label_l, row, [label])
+            store.write_column(sheet, unit_l, row, [unit or None])
+            if name in formulas:
+                store.write_column(sheet, value_l, row, [formulas[name]], "0.00", formula=True)
+            else:
+                store.write_column(sheet, value_l, row, [safe_text(plan.board_actuation)])
+            store.set_name(name, C.summary_ref(name))
     for out in C.RESULT_COLUMNS:
-        store.set_name(out.name, C.result_ref(out.name, n))
+        if board or not out.name.endswith(("board_hour", "board_f")):
+            store.set_name(out.name, C.result_ref(out.name, n))
 
 
 def read_output_column(store: CellStore, name: str) -> list:

@@ -405,7 +405,8 @@ def _results_print_layout(ws, last_row):
 
     input_print_layout(ws.parent, last_row - C.RESULTS_FIRST_ROW + 1)
     ws.row_dimensions[C.RESULTS_HEADER_ROW].height = 30  # the wrapped two-line headers, not over row 17
-    fit_to_page_width(ws, C.RESULT_COLUMNS[-1].letter, max(last_row, C.RESULTS_HEADER_ROW), landscape=True,
+    # The plan's columns (to the note); the board's columns right of it stay off the page.
+    fit_to_page_width(ws, C.RESULT_BY_NAME["comfort_note"].letter, max(last_row, C.RESULTS_HEADER_ROW), landscape=True,
                       title_rows=f"{C.RESULTS_HEADER_ROW}:{C.RESULTS_HEADER_ROW}")
 
 
@@ -515,6 +516,11 @@ def _results_layout(rs):
         row = C.SUMMARY_ROW[name]
         rs[f"A{row}"] = label
         rs[f"C{row}"] = unit
+    label_l, _, unit_l = C.BOARD_SUMMARY_LETTERS
+    for name, label, unit in C.BOARD_SUMMARY:
+        row = C.BOARD_SUMMARY_ROW[name]
+        rs[f"{label_l}{row}"] = label
+        rs[f"{unit_l}{row}"] = unit or None
     for out in C.RESULT_COLUMNS:
         cell = rs[f"{out.letter}{C.RESULTS_HEADER_ROW}"]
         cell.value = out.header
