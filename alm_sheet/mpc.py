@@ -316,6 +316,27 @@ class MpcResult:
     compare: dict = field(default_factory=dict)
     adapt_log: list = field(default_factory=list)
     forecast_name: str = "perfect"
+    # What the board delivers for the levels of the applied power, replayed on the plant (min
+    # on/off included, alm_sheet.actuation): kWh per hour, °F at the end of each hour.
+    energy_board_hour: Optional[np.ndarray] = None
+    temp_board_f: Optional[np.ndarray] = None
+    board_actuation: str = ""
+
+    @property
+    def cost_board_rt_hour(self):
+        return hourly_cost(self.price_rt, self.energy_board_hour)  # kWh in one hour = average kW
+
+    @property
+    def cost_board_rt(self):
+        return float(self.cost_board_rt_hour.sum())
+
+    @property
+    def discomfort_board_hour(self):
+        return self._discomfort(self.temp_board_f)
+
+    @property
+    def discomfort_board_f_h(self):
+        return float(self.discomfort_board_hour.sum())
 
     @property
     def n_hours(self):
@@ -628,7 +649,14 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
     if filled.any():
         notes.append(f"{int(filled.sum())} real-time hour(s) were missing and filled "
                      f"({'interpolated' if options.rt_gap_fill == 'interpolate' else 'interpolated or DA'})")
+    from . import actuation
+
+    board = actuation.board_settings()
+    board_kwh, board_temp = actuation.board_delivery(
+        power_to_level(power, settings.p_max_kw), settings.p_max_kw, settings.t_initial_f, t_out, plant.epsilon,
+        plant.gamma_f_per_kw, **plant.drive(plant_gain), **board)
     return MpcResult(
+        energy_board_hour=board_kwh, temp_board_f=board_temp, board_actuation=actuation.describe(**board),
         hour_start=list(hourly.hour_start), price_da=da, price_rt=rt, rt_filled=filled, price_known=price_known,
         power_kw=power, temp_f=temp, comfort_min_f=cmin, comfort_max_f=cmax, objective=objective,
         n_forecast=n_forecast, snapshot_power_kw=snap_p, snapshot_price=snap_price, snapshot_forecast=snap_fc,

@@ -65,11 +65,25 @@ COLUMNS = (
     ("mpc_power_inelastic_kw", "Inelastic power (kW)", "M", "0.00"),
     ("mpc_forecast_hours", "Window hours forecast", "N", "0"),
     ("mpc_objective", "Window optimum ($)", "O", "0.0000"),
+    # What the board runs for the levels (min on/off included), replayed on the room.
+    ("mpc_energy_board_hour", "Board delivers (kWh)", "P", "0.00"),
+    ("mpc_temp_board_f", "Board temp. (°F)", "Q", "0.00"),
+    ("mpc_cost_board_rt_hour", "Board cost at RT ($)", "R", "0.0000"),
+    ("mpc_discomfort_board_hour", "Board discomfort (°F·h)", "S", "0.000"),
 )
 COLUMN_BY_NAME = {c[0]: c for c in COLUMNS}
-SNAPSHOT_FIRST_COL = 17  # Q: planned power block, then one blank column, then the price block
-OUTPUT_NAMES = tuple(n for n, _, _ in SUMMARY) + tuple(c[0] for c in COLUMNS) + ("mpc_plan_power_kw",
-                                                                               "mpc_plan_price")
+PRINT_LAST_LETTER = "O"  # the MPC's own table; the board's columns and the snapshots stay off the page
+# Totals of the board's actuation above its columns (label P, value Q, unit R), right of the chart.
+BOARD_SUMMARY_LETTERS = ("P", "Q", "R")
+BOARD_SUMMARY = (
+    ("mpc_energy_board_kwh", "Board energy", "kWh"),
+    ("mpc_cost_board_rt", "Board cost at RT", "$"),
+    ("mpc_discomfort_board_f_h", "Board discomfort", "°F·h"),
+    ("mpc_board_actuation", "Board actuation", ""),
+)
+SNAPSHOT_FIRST_COL = 21  # U: planned power block, then one blank column, then the price block
+OUTPUT_NAMES = tuple(n for n, _, _ in SUMMARY) + tuple(n for n, _, _ in BOARD_SUMMARY) + \
+    tuple(c[0] for c in COLUMNS) + ("mpc_plan_power_kw", "mpc_plan_price")
 
 
 def _ref(sheet, c1, r1, c2=None, r2=None):
@@ -123,6 +137,17 @@ def write_mpc_cells(store, result: MpcResult, solved_at: str):
         value = values[name]
         store.write_column(MPC_SHEET, "B", row, [value], "0.00" if isinstance(value, float) else None)
         store.set_name(name, _ref(MPC_SHEET, "B", row))
+    board = {"mpc_energy_board_kwh": float(result.energy_board_hour.sum()),
+             "mpc_cost_board_rt": result.cost_board_rt, "mpc_discomfort_board_f_h": result.discomfort_board_f_h,
+             "mpc_board_actuation": result.board_actuation}
+    label_l, value_l, unit_l = BOARD_SUMMARY_LETTERS
+    for name, label, unit in BOARD_SUMMARY:
+        row = SUMMARY_FIRST_ROW + [b[0] for b in BOARD_SUMMARY].index(name)
+        store.write_column(MPC_SHEET, label_l, row, [label])
+        store.write_column(MPC_SHEET, unit_l, row, [unit or None])
+        value = board[name]
+        store.write_column(MPC_SHEET, value_l, row, [value], "0.00" if isinstance(value, float) else None)
+        store.set_name(name, _ref(MPC_SHEET, value_l, row))
 
     last = FIRST_ROW + n - 1
     series = {
@@ -141,6 +166,10 @@ def write_mpc_cells(store, result: MpcResult, solved_at: str):
         "mpc_power_inelastic_kw": result.power_inelastic_kw,
         "mpc_forecast_hours": [int(v) for v in result.n_forecast],
         "mpc_objective": result.objective,
+        "mpc_energy_board_hour": result.energy_board_hour,
+        "mpc_temp_board_f": result.temp_board_f,
+        "mpc_cost_board_rt_hour": result.cost_board_rt_hour,
+        "mpc_discomfort_board_hour": result.discomfort_board_hour,
     }
     for name, header, letter, fmt in COLUMNS:
         values = _plain(series[name])
@@ -243,7 +272,7 @@ def _print_layout(wb, n, plans_last_row, plans_cols):
     from .printing import fit_to_page_width
     from .workbook import input_print_layout
 
-    fit_to_page_width(wb[MPC_SHEET], COLUMNS[-1][2], FIRST_ROW + n - 1, title_rows=f"{HEADER_ROW}:{HEADER_ROW}")
+    fit_to_page_width(wb[MPC_SHEET], PRINT_LAST_LETTER, FIRST_ROW + n - 1, title_rows=f"{HEADER_ROW}:{HEADER_ROW}")
     # The chart is 18 cm wide from two columns right of the table: about eleven default columns.
     fit_to_page_width(wb[PLANS_SHEET], col_letter(plans_cols + 12), max(plans_last_row, 20))
     input_print_layout(wb, n)
