@@ -87,9 +87,14 @@ STEP_COLUMNS = (
     ("room_temp_source", "TEXT", "Room temp. at start from", "@"),
     # The hour's cost at its settled RT price (NULL until the RT price is known).
     ("cost_settled_usd", "REAL", "Cost at settled RT ($)", "0.0000"),
+    # What the board delivers for the level it ran (min on/off times included, alm_sheet.actuation),
+    # and that energy at the price used (NULL: fail-safe, or an hour not run).
+    ("energy_board_kwh", "REAL", "Energy the board delivers (kWh)", "0.00"),
+    ("cost_board_usd", "REAL", "Cost of what the board delivers ($)", "0.0000"),
 )
 # Columns added after schema 1 was released: an older log gets them (NULL) when opened.
-ADDED_COLUMNS = ("room_temp_measured_f", "room_temp_predicted_f", "room_temp_source", "cost_settled_usd")
+ADDED_COLUMNS = ("room_temp_measured_f", "room_temp_predicted_f", "room_temp_source", "cost_settled_usd",
+                 "energy_board_kwh", "cost_board_usd")
 ADAPT_TABLE_COLUMNS = ("hour_utc", "accepted", "reason", "epsilon", "gamma_f_per_kw", "outdoor_coupling",
                        "heat_gain_f", "cand_epsilon", "cand_gamma_f_per_kw", "cand_outdoor_coupling",
                        "cand_heat_gain_f", "rmse_candidate_f", "rmse_current_f", "hours")

@@ -6,8 +6,9 @@ from __future__ import annotations
 import datetime as dt
 from typing import Optional
 
+from .. import actuation
 from ..levels import level_to_power_kw
-from ..runlog import RunLog, headline_text, so_far_text
+from ..runlog import RunLog, headline_text, hour_key, so_far_text
 from ..settings import Settings
 from ..thermal import next_temperature_f, power_to_reach_kw
 from .clock import HOUR, UTC, day_position
@@ -41,6 +42,50 @@ def assumed_level(last_acked: Optional[dict], hour: dt.datetime):
     return int(last_acked["plan_levels"][j])
 
 
+# Hours of the board's past levels replayed before an hour: its compressor state (running or
+# paused, for how long) at the hour's start depends on them; the min on/off times are minutes.
+BOARD_HISTORY_H = 6
+_LAST_PLAN = "board on its last plan (level "
+
+
+def board_levels_before(log: RunLog, hour: dt.datetime, n_hours: int = BOARD_HISTORY_H) -> list:
+    """Levels the board ran in the hours just before ``hour`` (oldest first): back to the last hour
+    it did not run one (fail-safe, or not logged), where it took the AC over afresh."""
+    rows = log.conn.execute("SELECT hour_utc, level_sent, power_basis FROM steps WHERE hour_utc < ? "
+                            "ORDER BY hour_utc DESC LIMIT ?", (hour_key(hour), n_hours)).fetchall()
+    levels, expect = [], hour - HOUR
+    for r in rows:
+        basis = r["power_basis"] or ""
+        if r["hour_utc"] != hour_key(expect):
+            break
+        if r["level_sent"] is not None:
+            levels.append(int(r["level_sent"]))
+        elif basis.startswith(_LAST_PLAN):
+            levels.append(int(basis[len(_LAST_PLAN):].rstrip(")")))
+        else:
+            break
+        expect -= HOUR
+    return levels[::-1]
+
+
+def board_power_kw(settings: Settings, level: int, before=(), output_mode: Optional[str] = None) -> float:
+    """Average power (kW) the board delivers in an hour at ``level`` after the levels ``before``
+    (min on/off times included, :func:`alm_sheet.actuation.delivered_power_kw`); ``output_mode``:
+    the board's ("relay"/"pwm", from its STATUS), None: relay."""
+    board = actuation.board_settings(output_mode if output_mode in ("relay", "pwm") else actuation.DEFAULT_MODE)
+    return float(actuation.delivered_power_kw(list(before) + [int(level)], settings.p_max_kw, **board)[-1])
+
+
+def board_energy_kwh(cfg: RunConfig, log: RunLog, hour: dt.datetime, level_sent, last_acked,
+                     output_mode: Optional[str] = None) -> Optional[float]:
+    """Energy (kWh) the board delivers in ``hour``: for the level sent, else for the level of its
+    last plan; None while it is in its fail-safe (the AC's thermostat runs, nothing says what)."""
+    level = level_sent if level_sent is not None else assumed_level(last_acked, hour)
+    if level is None:
+        return None
+    return board_power_kw(cfg.settings, level, board_levels_before(log, hour), output_mode)  # kW for 1 h
+
+
 def _state(cfg: RunConfig, log: RunLog):
     last = log.last_row()
     s = cfg.settings
@@ -61,7 +106,7 @@ def _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events, model=Non
     else:
         lvl = assumed_level(last_acked, hour)
         if lvl is not None:
-            p, basis = float(level_to_power_kw(lvl, s.p_max_kw)), f"board on its last plan (level {lvl})"
+            p, basis = float(level_to_power_kw(lvl, s.p_max_kw)), f"{_LAST_PLAN}{lvl})"
         else:
             p, basis = _thermostat_power(s, temp0, t_out, model, gain), "thermostat (board in its fail-safe)"
     if model is None:

@@ -11,7 +11,7 @@ from ..levels import level_to_power_kw, power_to_level
 from ..plan import hourly_cost
 from ..runlog import RunLog, hour_key, settings_json
 from ..thermal import discomfort_f_h
-from .accounting import _estimate, _state, format_row
+from .accounting import _estimate, _state, board_energy_kwh, format_row
 from .clock import HOUR, UTC, hour_floor, next_step
 from .config import RunConfig, RunSummary, StepFailure, StepOutcome
 from .feedback import adapt_step, load_adapter, read_room
@@ -131,6 +131,7 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
     power_cost = power_sent if power_sent is not None else p_est
     cost_hour = float(hourly_cost(price_used, power_cost)) if price_used is not None else None
     settled = rt.get(hour)
+    energy_board = board_energy_kwh(cfg, log, hour, level_sent, last_acked, getattr(status, "output_mode", None))
     disc = float(discomfort_f_h(temp_end, s.comfort_min_f, s.comfort_max_f))
     disc = 0.0 if disc < 1e-6 else disc
     row = {
@@ -159,6 +160,9 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
         "cost_hour_usd": cost_hour,
         "cost_so_far_usd": cost0 + (cost_hour or 0.0),
         "cost_settled_usd": float(hourly_cost(settled, power_cost)) if settled is not None else None,
+        "energy_board_kwh": energy_board,
+        "cost_board_usd": float(hourly_cost(price_used, energy_board))
+        if energy_board is not None and price_used is not None else None,
         "room_temp_measured_f": measured,
         "room_temp_predicted_f": temp_pred,
         "room_temp_source": room_source,
@@ -195,6 +199,8 @@ def missed_row(cfg: RunConfig, log: RunLog, hour: dt.datetime, adapter=None) -> 
         "board_ack": "not run", "cost_hour_usd": None, "cost_so_far_usd": cost0, "discomfort_hour_f_h": None,
         "discomfort_so_far_f_h": disc0, "events": f"missed: {message} (cost and discomfort unknown)",
         "room_temp_predicted_f": temp0, "room_temp_source": "model",
+        # On its last plan the board delivered this (an estimate, like power_est_kw); its cost is unknown.
+        "energy_board_kwh": board_energy_kwh(cfg, log, hour, None, last_acked),
     }
     return StepOutcome(row, [("missed", message)])
 

@@ -1,0 +1,184 @@
+"""The plan side of the board's actuation (issue #11): `optimize`, `mpc` and `run` account the
+energy the board delivers for their levels (min on/off times included), checked against the
+firmware's host build and its Python mirror."""
+
+import json
+import random
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import openpyxl
+import pytest
+
+from alm_sheet import contract as C
+from alm_sheet.actuation import (board_delivery, compressor_seconds, compressor_seconds_by_second,
+                                 delivered_power_kw)
+from alm_sheet.thermal import simulate_temperature_f
+
+ROOT = Path(__file__).resolve().parents[1]
+FIRMWARE = ROOT / "firmware"
+
+
+@pytest.fixture(scope="module")
+def test_core():
+    build = subprocess.run(["bash", str(FIRMWARE / "build.sh"), "host"], capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr
+    return FIRMWARE / "build" / "host" / "test_core"
+
+
+def firmware_seconds(exe, levels, min_on, min_off, mode=0):
+    run = subprocess.run([str(exe), "--actuate", str(min_on), str(min_off), ",".join(map(str, levels)), str(mode)],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stdout
+    return [int(v) for v in run.stdout.split()]
+
+
+def test_switch_by_switch_mirror_gives_the_seconds_of_the_second_by_second_one():
+    rng = random.Random(11)
+    for _ in range(120):
+        levels = [rng.choice([0, 1, 2, 5, 10, 17, 18, 19, 20, rng.randrange(21)]) for _ in range(rng.randrange(1, 8))]
+        min_on, min_off = rng.choice([(3, 5), (5, 3), (1, 1), (0, 0), (0, 5), (5, 0), (20, 30), (61, 2), (1, 60)])
+        for mode in ("relay", "pwm"):
+            assert compressor_seconds(levels, min_on, min_off, mode).tolist() == \
+                compressor_seconds_by_second(levels, min_on, min_off, mode).tolist(), (levels, min_on, min_off, mode)
+
+
+def test_level_1_with_a_5_min_minimum_run_delivers_nothing_on_the_firmware(test_core):
+    """Level 1 asks for 3 min of compressor: with min on 5 min the board never starts it, so the
+    plan's 1/20 of Pmax is not delivered; the plan side says so, as the firmware runs it."""
+    levels = [1, 1, 1, 4, 1, 0, 2, 20]
+    firmware = firmware_seconds(test_core, levels, 5, 3)
+    assert compressor_seconds(levels, 5, 3).tolist() == firmware
+    assert firmware[:3] == [0, 0, 0] and firmware[4] == 0  # level 1 never runs
+    assert firmware[3] == 4 * 180  # level 4 (12 min >= 5) runs as planned
+    p_max = 20.0
+    energy, temp = board_delivery(levels, p_max, 74.0, [95.0] * 8, 0.8, -1.5, min_on_min=5, min_off_min=3)
+    naive = np.asarray(levels) * p_max / 20
+    assert energy.tolist() == pytest.approx([p_max * s / 3600 for s in firmware])
+    assert energy[0] == 0.0 and naive[0] == 1.0  # 1 kWh planned, none delivered
+    assert temp.tolist() == pytest.approx(simulate_temperature_f(74.0, [95.0] * 8, energy, 0.8, -1.5).tolist())
+    assert temp[0] > simulate_temperature_f(74.0, [95.0], naive[:1], 0.8, -1.5)[0]
+
+
+def test_defaults_first_hour_waits_the_minimum_off_time_on_the_firmware(test_core):
+    """The factory 3/5 min: level 19 in the first hour runs 55 min, not 57 (the take-over counts as
+    a fresh stop), and a 3-min pause before the next hour is stretched to 5."""
+    levels = [19, 19, 20, 7]
+    assert compressor_seconds(levels).tolist() == firmware_seconds(test_core, levels, 3, 5) == [3300, 3420, 3480, 1260]
+
+
+def _named(wb, name):
+    (sheet, ref), = wb.defined_names[name].destinations
+    cells = wb[sheet][ref.replace("$", "")]
+    if not isinstance(cells, tuple):
+        return cells.value
+    return [row[0].value for row in cells]
+
+
+@pytest.fixture
+def hot_small_unit(tmp_path):
+    """A 5 kW unit on an 82 °F day: the plan needs level 19 (4.67 kW) to hold 75 °F."""
+    from alm_sheet.workbook import write_template
+
+    path = tmp_path / "hot.xlsx"
+    prices = [30.0 + 4 * (k % 6) for k in range(12)]
+    write_template(path, hours=list(range(12)), prices=prices, t_out=[82.0] * 12, rt_prices=[p + 3 for p in prices],
+                   settings_overrides={"p_max_kw": 5.0, "t_initial_f": 75.0})
+    return path
+
+
+def test_optimize_results_show_what_the_board_delivers(hot_small_unit, run_cli):
+    code, out, err = run_cli("optimize", hot_small_unit)
+    assert code == 0, err
+    wb = openpyxl.load_workbook(hot_small_unit)
+    levels = [int(v) for v in _named(wb, "level_elastic")]
+    energy = _named(wb, "energy_board_hour")
+    temp_board = _named(wb, "temp_board_f")
+    temp_plan = _named(wb, "temp_elastic_f")
+    assert levels[0] == 19
+    # what the firmware mirror says the board delivers, not level·Pmax/20
+    assert energy == pytest.approx(delivered_power_kw(levels, 5.0).tolist())
+    assert energy[0] == pytest.approx(5.0 * 3300 / 3600) and levels[0] * 5.0 / 20 == pytest.approx(4.75)
+    assert temp_board == pytest.approx(simulate_temperature_f(75.0, [82.0] * 12, energy, 0.8, -1.5).tolist())
+    assert temp_board[0] > temp_plan[0] + 0.02  # the room runs warmer than the continuous plan says
+    # the headers and the totals as defined names
+    ws = wb["Results"]
+    assert [ws[f"{C.RESULT_BY_NAME[n].letter}{C.RESULTS_HEADER_ROW}"].value for n in
+            ("energy_board_hour", "temp_board_f", "cost_board_hour", "discomfort_board_hour")] == \
+        ["Board delivers (kWh)", "Board temp. (°F)", "Board cost ($)", "Board discomfort (°F·h)"]
+    assert _named(wb, "energy_board_kwh") == "=SUM(N19:N30)" and _named(wb, "cost_board") == "=SUM(P19:P30)"
+    assert _named(wb, "board_actuation") == "relay, min on 3 min, min off 5 min"
+    disc = _named(wb, "discomfort_board_hour")
+    assert sum(disc) > 0 and sum(_named(wb, "discomfort_elastic_hour")) == 0
+    # the plan's own columns keep their letters
+    assert wb.defined_names["comfort_note"].attr_text == "Results!$M$19:$M$30"
+
+
+@pytest.mark.libreoffice
+def test_libreoffice_computes_the_boards_cost(hot_small_unit, tmp_path):
+    from lo_helpers import convert
+
+    from alm_sheet.workbook import optimize_workbook
+
+    plan = optimize_workbook(hot_small_unit)
+    ws = openpyxl.load_workbook(convert(hot_small_unit, "xlsx", tmp_path / "lo"), data_only=True)["Results"]
+    value = {name: ws[f"O{row}"].value for name, row in C.BOARD_SUMMARY_ROW.items()}
+    assert value["energy_board_kwh"] == pytest.approx(plan.energy_board_kwh, rel=1e-9)
+    assert value["cost_board"] == pytest.approx(float(np.sum(plan.price_per_mwh * plan.energy_board_hour)) / 1000,
+                                                rel=1e-9)
+    assert value["discomfort_board_f_h"] == pytest.approx(plan.discomfort_board_f_h, abs=1e-9)
+    assert plan.cost_board != pytest.approx(plan.cost_elastic)
+
+
+def test_mpc_sheet_shows_the_boards_actuation_of_its_levels(hot_small_unit, run_cli):
+    code, out, err = run_cli("mpc", hot_small_unit)
+    assert code == 0, err
+    wb = openpyxl.load_workbook(hot_small_unit)
+    levels = [int(v) for v in _named(wb, "mpc_level")]
+    energy = _named(wb, "mpc_energy_board_hour")
+    assert energy == pytest.approx(delivered_power_kw(levels, 5.0).tolist())
+    assert _named(wb, "mpc_temp_board_f") == pytest.approx(
+        simulate_temperature_f(75.0, [82.0] * 12, energy, 0.8, -1.5).tolist())
+    rt = _named(wb, "mpc_price_rt")
+    assert _named(wb, "mpc_cost_board_rt") == pytest.approx(sum(p * e for p, e in zip(rt, energy)) / 1000)
+    applied = _named(wb, "mpc_power_kw")
+    # the first hour's take-over waits 5 min: less than the MPC applied, and than its level's 1/20 steps
+    assert energy[0] < applied[0] < levels[0] * 5.0 / 20
+    assert _named(wb, "mpc_energy_board_kwh") == pytest.approx(sum(energy))
+    assert _named(wb, "mpc_energy_board_kwh") != pytest.approx(sum(levels) * 5.0 / 20)
+    assert _named(wb, "mpc_plan_power_kw")  # the snapshots moved right, still named
+
+
+def test_run_accounts_what_the_board_delivers_for_the_levels_sent(tmp_path):
+    """Three simulated hours of `alm-sheet run` at 95 °F: the log keeps, beside the level sent, the
+    energy the board delivers for it after the levels before (its first hour waits 5 min)."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "tests" / "fixtures" / "model"))
+    import make_golden_run
+
+    from alm_sheet.board.sim import VirtualBoard
+    from alm_sheet.cli import main
+    from alm_sheet.runlog import RunLog
+
+    shutil.copy(ROOT / "tests" / "fixtures" / "model" / "old_format_hot.xlsx", tmp_path / "settings.xlsx")
+    prices = make_golden_run.prices_file(tmp_path / "prices.csv")
+    with VirtualBoard(code=4321) as vb:
+        code = main(["run", "--settings", str(tmp_path / "settings.xlsx"), "--prices", str(prices), "--location",
+                     "HB_HOUSTON", "--port", vb.port, "--code", "4321", "--clock", "sim", "--log",
+                     str(tmp_path / "r.sqlite"), "--backoff", "0", "--start", "2023-08-15T11:00", "--steps", "3",
+                     "--t-out", "95"])
+    assert code == 0
+    with RunLog.open(tmp_path / "r.sqlite", lock=False) as log:
+        rows = log.rows()
+        settings = log.settings()
+    sent = [r["level_sent"] for r in rows]
+    assert None not in sent and sent[0] >= 19
+    want = delivered_power_kw(sent, settings.p_max_kw)
+    assert [r["energy_board_kwh"] for r in rows] == pytest.approx(want.tolist())
+    assert rows[0]["energy_board_kwh"] < rows[0]["power_sent_kw"]  # level·Pmax/20 is not what it runs
+    for r in rows:
+        assert r["cost_board_usd"] == pytest.approx(r["price_used_per_mwh"] * r["energy_board_kwh"] / 1000)
+    json.dumps(rows[0]["energy_board_kwh"])  # a plain number in the log
