@@ -137,11 +137,12 @@ def write_mpc_cells(store, result: MpcResult, solved_at: str):
         value = values[name]
         store.write_column(MPC_SHEET, "B", row, [value], "0.00" if isinstance(value, float) else None)
         store.set_name(name, _ref(MPC_SHEET, "B", row))
+    has_board = result.energy_board_hour is not None  # None: a run log's result (run-report)
     board = {"mpc_energy_board_kwh": float(result.energy_board_hour.sum()),
              "mpc_cost_board_rt": result.cost_board_rt, "mpc_discomfort_board_f_h": result.discomfort_board_f_h,
-             "mpc_board_actuation": result.board_actuation}
+             "mpc_board_actuation": result.board_actuation} if has_board else {}
     label_l, value_l, unit_l = BOARD_SUMMARY_LETTERS
-    for name, label, unit in BOARD_SUMMARY:
+    for name, label, unit in BOARD_SUMMARY if has_board else ():
         row = SUMMARY_FIRST_ROW + [b[0] for b in BOARD_SUMMARY].index(name)
         store.write_column(MPC_SHEET, label_l, row, [label])
         store.write_column(MPC_SHEET, unit_l, row, [unit or None])
@@ -166,12 +167,14 @@ def write_mpc_cells(store, result: MpcResult, solved_at: str):
         "mpc_power_inelastic_kw": result.power_inelastic_kw,
         "mpc_forecast_hours": [int(v) for v in result.n_forecast],
         "mpc_objective": result.objective,
-        "mpc_energy_board_hour": result.energy_board_hour,
-        "mpc_temp_board_f": result.temp_board_f,
-        "mpc_cost_board_rt_hour": result.cost_board_rt_hour,
-        "mpc_discomfort_board_hour": result.discomfort_board_hour,
     }
+    if has_board:
+        series.update({"mpc_energy_board_hour": result.energy_board_hour, "mpc_temp_board_f": result.temp_board_f,
+                       "mpc_cost_board_rt_hour": result.cost_board_rt_hour,
+                       "mpc_discomfort_board_hour": result.discomfort_board_hour})
     for name, header, letter, fmt in COLUMNS:
+        if name not in series:
+            continue
         values = _plain(series[name])
         if name == "mpc_hour_start":  # hour numbers stay numbers (a date format shows 24 as 1900-01-24)
             from .sheetio import hour_cells
