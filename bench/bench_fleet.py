@@ -116,7 +116,9 @@ def main():
         small = make_fleet(folder, 1000 // scale)  # 1,000 home-days in one day
         big = make_fleet(folder, 10000 // scale)  # 10,000 home-days in one day
 
-        scaling = make_fleet(folder, 200) if args.quick else small  # enough chunks to keep 2 workers busy
+        # Scaling on 5,000 home-days (about 5-10 s a run): on 1,000 the first tasks' warm-up and the
+        # client's share of the 2 cores weigh enough to hide the workers' scaling.
+        scaling = make_fleet(folder, 200) if args.quick else make_fleet(folder, 5000)
         rates = {}
         for workers in (1, 2):
             runs = [run_child(scaling, 1, workers) for _ in range(repeat)]
