@@ -11,9 +11,7 @@ Format (one row per station and hour)::
 
 from __future__ import annotations
 
-import csv
 import datetime as dt
-import io
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +19,7 @@ from typing import Optional
 
 import numpy as np
 
+from .csvtext import csv_rows
 from .errors import InputError
 from .tidy import parse_interval_start
 
@@ -63,14 +62,7 @@ def read_weather(path, station: Optional[str] = None) -> WeatherSeries:
     station, or the same hour given twice with different temperatures.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError("no such file", where=str(path)) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot be read as a text CSV: {exc}", where=str(path)) from None
-    reader = csv.reader(io.StringIO(text))
-    header = [h.strip() for h in next(reader, [])]
+    reader, header = csv_rows(path)
     missing = [c for c in REQUIRED if c not in header]
     if missing:
         raise InputError(f"the header lacks {', '.join(missing)} (expected timestamp,station,temp_F,...)",

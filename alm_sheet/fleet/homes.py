@@ -21,13 +21,12 @@ lacks a required column is an :class:`~alm_sheet.errors.InputError` for the whol
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
+from ..csvtext import csv_rows
 from ..errors import AlmSheetError, InputError
 from ..settings import Settings
 
@@ -107,14 +106,7 @@ def _workbook_settings(path: Path, cache: dict) -> Settings:
 def read_fleet(path) -> FleetFile:
     """Read FLEET.csv (see module doc). Returns the good homes and the bad rows, in file order."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError("no such file", where=str(path)) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot be read as a text CSV: {exc}", where=str(path)) from None
-    reader = csv.reader(io.StringIO(text))
-    header = [h.strip() for h in next(reader, [])]
+    reader, header = csv_rows(path)
     if not any(header):
         raise InputError("is empty (expected a header line home_id,epsilon,...)", where=f"{path}, line 1")
     unknown = [h for h in header if h not in COLUMNS]
