@@ -3,9 +3,9 @@ rebuild path (PuLP/CBC or HiGHS), both on the one formulation of :mod:`alm_sheet
 
 Every solver answers the same question: for a window of ``H`` hours of which the first
 ``n_active`` are real (the rest are padding in the shrinking-horizon mode), what is the optimal
-power schedule from state (T(0), P(−1))? They return ``(power_kw[n_active], objective_usd)``. The heat gain
-g of the window's hours (``heat_gain_f``, °F per hour; None: the settings' constant) enters the
-dynamics' right-hand side like Tout, so the warm path updates it in place as well.
+power schedule from state (T(0), P(−1))? They return ``(power_kw[n_active], objective_usd)``. β and g
+arrive in ``t_out_f`` itself: the loop passes the driving temperature β·Tout + g with settings of
+β = 1, g = 0 (:func:`alm_sheet.mpc.model_settings`), so the warm path updates it in place like Tout.
 
 The fast path builds the HiGHS model ONCE from :func:`build_lp` and, per hour, lets
 :func:`update_lp` rewrite the costs and bounds of the same LinearProgram, then pushes only what
@@ -158,12 +158,12 @@ class HighsWarmSolver:
             self._col_lo[idx], self._col_hi[idx] = col_lo[idx], col_hi[idx]
 
     def solve(self, price_per_mwh, t_out_f, comfort_min_f, comfort_max_f, t_initial_f: float,
-              p_initial_kw: Optional[float], n_active: Optional[int] = None, heat_gain_f=None):
+              p_initial_kw: Optional[float], n_active: Optional[int] = None):
         if self._solved_once:
             self._rotate()
         n_active = self.horizon_h if n_active is None else int(n_active)
         update_lp(self.lp, self.settings, price_per_mwh, t_out_f, comfort_min_f, comfort_max_f, t_initial_f,
-                  p_initial_kw, heat_gain_f)
+                  p_initial_kw)
         mask_padding(self.lp, self.settings, n_active)
         self._push()
         self.highs.run()
@@ -192,13 +192,10 @@ class RebuildSolver:
         self.name = backend
 
     def solve(self, price_per_mwh, t_out_f, comfort_min_f, comfort_max_f, t_initial_f: float,
-              p_initial_kw: Optional[float], n_active: Optional[int] = None, heat_gain_f=None):
+              p_initial_kw: Optional[float], n_active: Optional[int] = None):
         n = self.horizon_h if n_active is None else int(n_active)
-        gain = None if heat_gain_f is None else np.broadcast_to(np.asarray(heat_gain_f, dtype=float),
-                                                                (len(price_per_mwh),))[:n]
         lp = build_lp(self.settings, np.asarray(price_per_mwh)[:n], np.asarray(t_out_f)[:n],
-                      np.asarray(comfort_min_f)[:n], np.asarray(comfort_max_f)[:n], t_initial_f, p_initial_kw,
-                      gain)
+                      np.asarray(comfort_min_f)[:n], np.asarray(comfort_max_f)[:n], t_initial_f, p_initial_kw)
         solution = solve(lp, self.backend)
         if solution.status != OPTIMAL:
             return _raise(solution.status, self.name)

@@ -143,13 +143,13 @@ def plant_settings(settings: Settings, options: MpcOptions) -> Settings:
     """The settings of the room as it really behaves (the model's, with the true ε/γ/β/g if given)."""
     changes = {field: float(getattr(options, attr)) for field, (attr, _) in PLANT_OPTIONS.items()
                if getattr(options, attr) is not None}
-    names = {field: flag for field, (_, flag) in PLANT_OPTIONS.items()}
+    names = {name: flag for name, (_, flag) in PLANT_OPTIONS.items()}
     try:
         return settings.with_values(**changes).validate(lambda n: names.get(n, n))
     except InputError as exc:
         message = exc.message
-        for field in ("epsilon", "outdoor_coupling", "heat_gain_f"):
-            message = message.replace(f"{field} must", f"true {field} must")
+        for name in ("epsilon", "outdoor_coupling", "heat_gain_f"):
+            message = message.replace(f"{name} must", f"true {name} must")
         raise InputError(message.replace("gamma_f_per_kw", "true gamma"), exc.where) from None
 
 
@@ -484,10 +484,20 @@ def _why_infeasible(settings, hourly, t, n_active, price, t_out, cmin, cmax, t_n
 def model_settings(settings: Settings, model: ThermalModel) -> Settings:
     """The LP's settings for ``model``: its ε and γ; β and g enter through the driving temperature
     (:meth:`ThermalModel.driving_f`) passed as the window's outdoor temperature, so β = 1, g = 0 here."""
-    values = {"epsilon": model.epsilon, "gamma_f_per_kw": model.gamma_f_per_kw}
-    if hasattr(settings, "outdoor_coupling"):
-        values.update(outdoor_coupling=1.0, heat_gain_f=0.0)
-    return settings.with_values(**values)
+    return settings.with_values(epsilon=model.epsilon, gamma_f_per_kw=model.gamma_f_per_kw, outdoor_coupling=1.0,
+                                heat_gain_f=0.0)
+
+
+def model_drive_f(model: ThermalModel, t_out_f, heat_gain_f, workbook_heat_gain_f: float):
+    """The driving temperature the LP of :func:`model_settings` sees for ``model``, °F: β·Tout + g.
+
+    ``heat_gain_f``: the workbook's g per hour (None: none). ``model`` has one constant g; the
+    hourly profile's deviation from the workbook's constant ``workbook_heat_gain_f`` is added to
+    it, so the workbook's own model gets exactly its hourly g and an adapted one keeps the shape."""
+    drive = model.driving_f(t_out_f)
+    if heat_gain_f is not None:
+        drive = drive + (np.asarray(heat_gain_f, dtype=float) - workbook_heat_gain_f)
+    return drive
 
 
 def _closed_loop(settings: Settings, options: MpcOptions, data, model: ThermalModel, plant: ThermalModel,
@@ -497,10 +507,8 @@ def _closed_loop(settings: Settings, options: MpcOptions, data, model: ThermalMo
     da, rt, t_out, cmin, cmax, known, dst_hod, noise, forecast, gain, plant_gain = data
     n, horizon = len(da), int(options.horizon_h)
     # A per-hour g (the workbook's heat_gain_hourly_f) is data of the hour like Tout: the window
-    # takes the same hours (past the table: the same hour of the last day) as window_inputs does.
-    # The controller adds its deviation from the workbook's constant g to its model's own g, so an
-    # adapted model (one constant g) keeps the hourly shape; the plant runs its own g per hour.
-    g_workbook = float(getattr(settings, "heat_gain_f", 0.0))
+    # takes the same hours (past the table: the same hour of the last day) as window_inputs does
+    # (model_drive_f for the controller); the plant runs its own g per hour.
     name = options.window_solver_name(settings)
     solver = window_solver or make_window_solver(name, model_settings(settings, model), horizon)
     power = np.zeros(n)
@@ -519,9 +527,7 @@ def _closed_loop(settings: Settings, options: MpcOptions, data, model: ThermalMo
         w_tout = forecast.window(t, w_tout, t_out)
         w_gain = None if gain is None else np.asarray(gain, dtype=float)[
             _same_hour_earlier(t + np.arange(horizon), n - 1, dst_hod)]
-        w_drive = model.driving_f(w_tout)
-        if w_gain is not None:
-            w_drive = w_drive + (w_gain - g_workbook)
+        w_drive = model_drive_f(model, w_tout, w_gain, settings.heat_gain_f)
         t_seen = t_true + noise[t]  # the controller's view of the room
         try:
             plan, obj = solver.solve(w_price, w_drive, w_cmin, w_cmax, t_seen, p_prev, n_active)

@@ -54,8 +54,8 @@ class ThermalModel:
 
     @classmethod
     def from_settings(cls, settings) -> "ThermalModel":
-        return cls(float(settings.epsilon), float(settings.gamma_f_per_kw),
-                   float(getattr(settings, "outdoor_coupling", 1.0)), float(getattr(settings, "heat_gain_f", 0.0)))
+        return cls(float(settings.epsilon), float(settings.gamma_f_per_kw), float(settings.outdoor_coupling),
+                   float(settings.heat_gain_f))
 
     @classmethod
     def from_regression(cls, theta) -> "ThermalModel":

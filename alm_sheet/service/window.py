@@ -82,14 +82,9 @@ def solve_window(cfg: RunConfig, window: Window, temp0, p_prev, events, model=No
     t_out = window.t_out
     gain = cfg.heat_gain_f(window.hours)  # the settings workbook's g by hour of day (None: constant)
     if model is not None:
-        from ..mpc import model_settings
+        from ..mpc import model_drive_f, model_settings
 
-        # The adapted model has one constant g; the profile's deviation from the workbook's
-        # constant keeps the hourly shape (as in mpc --adapt).
-        drive = model.driving_f(window.t_out)
-        if gain is not None:
-            drive = drive + (gain - s.heat_gain_f)
-        s, t_out, gain = model_settings(s, model), drive, None
+        s, t_out, gain = model_settings(s, model), model_drive_f(model, window.t_out, gain, s.heat_gain_f), None
     cmin = np.full(len(window.hours), s.comfort_min_f)
     cmax = np.full(len(window.hours), s.comfort_max_f)
     try:
