@@ -5,7 +5,6 @@ firmware's host build and its Python mirror."""
 import json
 import random
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -16,23 +15,9 @@ from alm_sheet import contract as C
 from alm_sheet.actuation import (board_delivery, compressor_seconds, compressor_seconds_by_second,
                                  delivered_power_kw)
 from alm_sheet.thermal import simulate_temperature_f
+from test_board_actuation import firmware_seconds, test_core  # noqa: F401 - the host build fixture
 
 ROOT = Path(__file__).resolve().parents[1]
-FIRMWARE = ROOT / "firmware"
-
-
-@pytest.fixture(scope="module")
-def test_core():
-    build = subprocess.run(["bash", str(FIRMWARE / "build.sh"), "host"], capture_output=True, text=True)
-    assert build.returncode == 0, build.stderr
-    return FIRMWARE / "build" / "host" / "test_core"
-
-
-def firmware_seconds(exe, levels, min_on, min_off, mode=0):
-    run = subprocess.run([str(exe), "--actuate", str(min_on), str(min_off), ",".join(map(str, levels)), str(mode)],
-                         capture_output=True, text=True, timeout=60)
-    assert run.returncode == 0, run.stdout
-    return [int(v) for v in run.stdout.split()]
 
 
 def test_switch_by_switch_mirror_gives_the_seconds_of_the_second_by_second_one():
