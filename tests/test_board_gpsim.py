@@ -107,7 +107,7 @@ def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None, extra=
         for b in frame or b"":
             lines.append(f"U1.tx = {b}")
         cycle += run_cycles
-        lines += [f"break c {cycle}", "run", "porta", "portb", "portd", "porte"]
+        lines += [f"break c {cycle}", "run", "porta", "portb", "portc", "portd", "porte"]
     lines.append("quit")
     script = tmp_path / "board.stc"
     script.write_text("\n".join(lines) + "\n")
@@ -117,10 +117,10 @@ def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None, extra=
     assert proc.returncode == 0, out[-2000:]
     assert "***ERROR" not in out, out[out.index("***ERROR") - 500:][:1500]
     assert "overflow" not in out.lower(), out[-1500:]  # the 8-level call stack
-    values = re.findall(r"_PORT([ABDE]) = 0x([0-9a-fA-F]+)", out)
+    values = re.findall(r"_PORT([A-E]) = 0x([0-9a-fA-F]+)", out)
     snaps = []
-    for i in range(0, len(values), 4):
-        snaps.append({port: int(v, 16) for port, v in values[i:i + 4]})
+    for i in range(0, len(values), 5):
+        snaps.append({port: int(v, 16) for port, v in values[i:i + 5]})
     assert len(snaps) == len(steps), out[-1500:]
     text = log.read_text()
     tx = bytes(int(v, 16) for v in re.findall(r"Wrote: 0x([0-9A-Fa-f]+) to _TXREG", text))
@@ -133,6 +133,21 @@ def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None, extra=
         if m:
             run_gpsim.writes.append((cycle_now, m.group(2), int(m.group(1), 16)))
     return snaps, tx
+
+
+# LED1..LED20 as (port, bit): RB0..RB5, RC4, RC5, RD0..RD7, RA1..RA3, RA5. RB6/RB7 are
+# the ICSP clock/data lines (PGC/PGD) and carry no LED.
+LED_PINS = ([("B", i) for i in range(6)] + [("C", 4), ("C", 5)] + [("D", i) for i in range(8)]
+            + [("A", 1), ("A", 2), ("A", 3), ("A", 5)])
+
+
+def lit(snap):
+    """The LEDs lit in a port snapshot, as a 20-character bar (# = lit), like Status.leds()."""
+    return "".join("#" if snap[port] >> bit & 1 else "." for port, bit in LED_PINS)
+
+
+def bar(level):
+    return "#" * level + "." * (20 - level)
 
 
 def replies(tx):
@@ -153,10 +168,10 @@ def test_pushed_schedule_lights_leds_bad_crc_ignored_and_hour_steps(tmp_path, co
     steps += [pc.plain(P.CMD_READ)]                                      # 11
     steps += [(None, int(3.2 * CYCLES_PER_S))]                           # 12: 11:00 -> level 12
     snaps, tx = run_gpsim(tmp_path, cod, steps)
-    assert snaps[0] == {"A": 0, "B": 0, "D": 0, "E": 0}
-    assert snaps[8] == {"A": 0, "B": 0x07, "D": 0, "E": 1}
-    assert snaps[10] == snaps[8]
-    assert snaps[12] == {"A": 0, "B": 0xFF, "D": 0x0F, "E": 1}  # 12 LEDs
+    assert (lit(snaps[0]), snaps[0]["E"]) == (bar(0), 0)
+    assert (lit(snaps[8]), snaps[8]["E"]) == (bar(3), 1)
+    assert (lit(snaps[10]), snaps[10]["E"]) == (bar(3), 1)  # (gpsim toggles RC2 at each CCP1 match)
+    assert (lit(snaps[12]), snaps[12]["E"]) == (bar(12), 1)
     got = replies(tx)
     assert got[0] == (0, P.CMD_LOAD | P.REPLY_NAK, bytes([P.ERR_NO_CHALLENGE]))
     assert got[1][1:] == (P.CMD_CHALLENGE | P.REPLY_ACK, bytes([0, 1, 0, 1]))  # the predicted nonce
@@ -165,6 +180,31 @@ def test_pushed_schedule_lights_leds_bad_crc_ignored_and_hour_steps(tmp_path, co
     # no reply to the corrupt frame; the read-back still has the last good schedule
     assert got[-1][1:] == (P.CMD_READ | P.REPLY_ACK, bytes([10, 3, 3, 12, 20]))
     assert len(got) == 11
+
+
+def test_every_level_lights_its_led_and_leaves_the_icsp_pins_free(tmp_path, cod):
+    """Levels 1..20 then 0 by SET_LEVEL: each lights exactly LED1..LEDn on its pin (LED7/LED8
+    on RC4/RC5). RB6/RB7 are PGC/PGD: a programmer's weak driver (4.7 kOhm to 5 V) on them
+    must win at every level, i.e. the firmware keeps them inputs and never drives them; the
+    USART (RC6/RC7 inputs in TRISC) keeps answering while PORTC carries LEDs."""
+    extra = []
+    for pin in ("6", "7"):
+        extra += [f"module load pullup PG{pin}", f"PG{pin}.resistance = 4700", f"PG{pin}.voltage = 5.0",
+                  f"node pg{pin}", f"attach pg{pin} portb{pin} PG{pin}.pin"]
+    pc = Pc()
+    steps = pc.auth(P.CMD_TIME, bytes([DAY >> 8, DAY & 0xFF, 12, 0, 0]))
+    levels = list(range(1, 21)) + [0]
+    for level in levels:
+        steps += pc.auth(P.CMD_SET_LEVEL, bytes([level]))
+    snaps, tx = run_gpsim(tmp_path, cod, steps, watch=["_TRISB", "_TRISC"], extra=extra)
+    shown = snaps[3::2]
+    assert [lit(s) for s in shown] == [bar(level) for level in levels]
+    assert all(s["B"] & 0xC0 == 0xC0 for s in snaps), [hex(s["B"]) for s in snaps]  # PGC/PGD float to 5 V
+    tris = [(name, v) for _, name, v in run_gpsim.writes]
+    assert all(v & 0xC0 == 0xC0 for name, v in tris if name == "_TRISB"), tris
+    assert [v for name, v in tris if name == "_TRISC"] == [0xC0]  # RC6/RC7 inputs for the USART
+    got = replies(tx)
+    assert [k for _, k, _ in got[3::2]] == [P.CMD_SET_LEVEL | P.REPLY_ACK] * len(levels)
 
 
 def test_wrong_code_refused_on_the_chip(tmp_path, cod):
@@ -179,7 +219,7 @@ def test_wrong_code_refused_on_the_chip(tmp_path, cod):
     st = P.Status.from_payload(got[4][2])
     assert st.mode == "default" and st.default_reason == "power-on" and st.firmware == "2.0"
     assert st.auth_fails == 2 and st.paired
-    assert snaps[3] == {"A": 0, "B": 0, "D": 0, "E": 0}
+    assert (lit(snaps[3]), snaps[3]["E"]) == (bar(0), 0)
 
 
 def test_erased_eeprom_is_unpaired_not_factory_code(tmp_path, cod):
@@ -295,8 +335,8 @@ def test_watchdog_resets_a_hung_loop_into_the_fail_safe(tmp_path, hang_cod):
               (None, int(3.5 * CYCLES_PER_S)),      # 5
               pc.plain(P.CMD_STATUS, cycles=250_000)]
     snaps, tx = run_gpsim(tmp_path, hang_cod, steps)
-    assert snaps[3]["E"] == 1 and snaps[4] == {"A": 0x2E, "B": 0xFF, "D": 0xFF, "E": 1}  # LED17..20 = RA1-3, RA5
-    assert snaps[5] == {"A": 0, "B": 0, "D": 0, "E": 0}
+    assert snaps[3]["E"] == 1 and (lit(snaps[4]), snaps[4]["E"]) == (bar(20), 1)
+    assert (lit(snaps[5]), snaps[5]["E"]) == (bar(0), 0)
     got = replies(tx)
     assert got[-1][1] == P.CMD_STATUS | P.REPLY_ACK
     st = P.Status.from_payload(got[-1][2])
@@ -328,7 +368,12 @@ def test_compressor_pin_follows_the_level_with_minimum_off_time(tmp_path, cod):
               (None, int(8 * CYCLES_PER_S))]                    # 9: called
     steps += pc.auth(P.CMD_SET_ACTUATION, bytes([P.OUT_PWM, 1, 1, 0, 0]))
     steps += [(None, int(1.5 * CYCLES_PER_S))]                  # 12: PWM: the relay output hands over
+    steps += [(None, 97)] * 40                                  # 13..: RC1 sampled across PWM periods
     snaps, tx = run_gpsim(tmp_path, cod, steps, watch=["_CCPR2L"])
     assert snaps[7]["E"] == 1 and snaps[8]["E"] == 1
     assert snaps[9]["E"] == 3  # RE0 relay + RE1 compressor
+    # PORTC also carries LED7/8 (written as a whole byte): CCP2 still drives RC1, ~60 % high
+    assert all(lit(s) == bar(12) for s in snaps[12:])
+    high = sum(s["C"] >> 1 & 1 for s in snaps[13:])
+    assert 16 <= high <= 32, high
     assert [v for _, name, v in run_gpsim.writes if name == "_CCPR2L"][-1] == 153  # level 12 of 20 -> 60 %

@@ -380,7 +380,8 @@ static uint8_t scheduled_level(void)
 
 void board_led_pattern(uint8_t level)
 {
-    /* Bar graph: LED1..LEDn lit. LED1..8 = RB0..7, LED9..16 = RD0..7, LED17..20 = RA0..3. */
+    /* Bar graph: LED1..LEDn lit; bits 0..7 of board_leds[0] = LED1..8, of [1] = LED9..16,
+     * bits 0..3 of [2] = LED17..20. The HAL maps them to pins (PIC: hal/pic16f877a/main.c). */
     uint8_t i;
     uint8_t vb = 0, vd = 0, va = 0;
     for (i = 0; i < level && i < BOARD_MAX_LEVEL; i++) {

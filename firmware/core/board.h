@@ -150,7 +150,7 @@ uint8_t board_status_byte(uint8_t i);   /* byte i of the STATUS reply */
 void board_status(void);               /* host builds: fill board_st[] as in the STATUS reply */
 extern uint8_t board_st[STATUS_LEN];
 uint8_t board_output_level(void);
-void board_led_pattern(uint8_t level); /* sets board_leds[0..2] = PORTB, PORTD, PORTA bits */
+void board_led_pattern(uint8_t level); /* sets board_leds[0..2] = LED1..8, LED9..16, LED17..20 bits */
 extern uint8_t board_leds[3];
 
 #endif

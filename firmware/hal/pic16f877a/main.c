@@ -2,10 +2,11 @@
  * Timer1 + CCP1 special event trigger for an exact 10 ms tick, counted by the
  * only interrupt; watchdog on, cleared once per main-loop pass.
  *
- * Pin map: LED1..8 = RB0..RB7, LED9..16 = RD0..RD7, LED17..20 = RA1, RA2, RA3, RA5,
- * room sensor (MCP9700) = RA0/AN0,
+ * Pin map: LED1..6 = RB0..RB5, LED7/8 = RC4/RC5, LED9..16 = RD0..RD7,
+ * LED17..20 = RA1, RA2, RA3, RA5, room sensor (MCP9700) = RA0/AN0,
  * hand-over relay = RE0 (high = the board holds the AC), compressor call = RE1,
- * 0-10 V PWM = RC1 (CCP2), TX = RC6, RX = RC7. */
+ * 0-10 V PWM = RC1 (CCP2), TX = RC6, RX = RC7. RB6/RB7 (PGC/PGD) stay inputs and
+ * carry nothing, so the ICSP header is free; RB3 (PGM) is plain I/O with LVP off. */
 #include <stdint.h>
 #include "sfr.h"
 #include "../../core/board.h"
@@ -14,7 +15,7 @@
 /* Configuration word (DS39582B §14.1), bit by bit; docs/board.md has the table:
  *   13 CP    0 = program memory code-protected (the pairing key's code is not read out)
  *   12 -     1 (unimplemented)
- *   11 DEBUG 1 = in-circuit debugger off, RB6/RB7 are plain I/O
+ *   11 DEBUG 1 = in-circuit debugger off, RB6/RB7 are plain I/O (kept inputs: ICSP)
  * 10-9 WRT   11 = flash self-write protection off (the firmware never writes flash)
  *    8 CPD   0 = data EEPROM protected (activation code, pairing key, schedule)
  *    7 LVP   0 = low-voltage programming off, RB3 is plain I/O
@@ -124,7 +125,12 @@ static __code const uint8_t pwm_duty[21] = {0, 13, 26, 38, 51, 64, 77, 89, 102, 
 void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay, uint8_t compressor,
                  uint8_t pwm_level)
 {
-    PORTB = leds_b;
+    /* LED1..6 = RB0..RB5; RB6/RB7 are ICSP inputs (their latch bits are written 0). */
+    PORTB = (uint8_t)(leds_b & 0x3Fu);
+    /* LED7/8 = RC4/RC5. A whole-byte write, no read-modify-write: RC6/RC7 belong to the
+     * USART (SPEN) and RC1 to CCP2's PWM, which override their latch bits; RC0, RC2, RC3
+     * are unused outputs held low (CCP1's special event trigger does not use its pin). */
+    PORTC = (uint8_t)((leds_b >> 2) & 0x30u);
     PORTD = leds_d;
     /* LED17..19 = RA1..RA3, LED20 = RA5: RA0 is the room sensor's AN0, RA4 is open-drain */
     PORTA = (uint8_t)(((leds_a & 0x07u) << 1) | ((leds_a & 0x08u) << 2));
@@ -142,13 +148,14 @@ static void hal_init(void)
     CMCON = 0x07;          /* comparators off */
     PORTA = 0;
     PORTB = 0;
+    PORTC = 0;
     PORTD = 0;
     PORTE = 0;
     TRISA = 0x11;          /* RA0 = AN0 input, RA1..RA3 and RA5 LEDs, RA4 unused */
-    TRISB = 0x00;
+    TRISB = 0xC0;          /* RB0..RB5 LEDs; RB6/RB7 = PGC/PGD inputs, left to the programmer */
     TRISD = 0x00;
     TRISE = 0x04;          /* RE0 hand-over relay, RE1 compressor call; PSP off */
-    TRISC = 0xC0;          /* RC1 PWM (CCP2), RC6/RC7 for the USART */
+    TRISC = 0xC0;          /* RC1 PWM (CCP2), RC4/RC5 LED7/8, RC0/RC2/RC3 low; RC6/RC7 set for the USART */
     PR2 = 0xFF;            /* PWM period 256 * 4 / 20 MHz = 51.2 us (19.5 kHz) */
     CCPR2L = 0;
     CCP2CON = 0x0C;        /* PWM, duty 0 */
