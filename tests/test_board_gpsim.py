@@ -273,6 +273,29 @@ def test_overrun_resets_the_parser_and_the_next_frame_is_answered(tmp_path, cod)
     assert st.link_errors == 1 and st.last_error == P.REASONS[P.ERR_OVERRUN]
 
 
+def test_overrun_in_the_middle_of_a_frame_does_not_swallow_the_next_frame(tmp_path, cod):
+    """Frame A's first 4 bytes arrive while the board transmits the STATUS reply to frame 1:
+    the FIFO keeps A5 5A, LEN and ~LEN are lost (OERR). A's tail arrives once the board
+    listens again and frame B follows it at once: B must be answered. Firmware that kept
+    the parser's state across the overrun glued the FIFO's sync bytes and A's tail into a
+    bogus header (the tail's bytes as LEN...) whose payload swallowed B's first bytes.
+    On silicon the FIFO hands over A5 5A, so any byte behind the gap becomes LEN; gpsim
+    0.31's FIFO returns its first byte twice (A5 A5), so A's SEQ is 0x5A to complete the
+    stale header the same way (then A's TYPE 0x07 is taken as LEN, 11 bytes: past A's end)."""
+    fr = P.encode_frame
+    a = fr(0x5A, P.CMD_SET_LEVEL, bytes([9]) + bytes(4))
+    steps = [
+        (fr(1, P.CMD_STATUS) + a[:4], 300_000),   # A's head lands during the 40-ms reply to 1
+        (a[4:] + fr(3, P.CMD_STATUS), 400_000),   # A's tail, then B at once
+        (fr(4, P.CMD_STATUS), 300_000),
+    ]
+    _, tx = run_gpsim(tmp_path, cod, steps)
+    got = replies(tx)
+    assert [(s, k) for s, k, _ in got] == [(n, P.CMD_STATUS | P.REPLY_ACK) for n in (1, 3, 4)]
+    st = P.Status.from_payload(got[-1][2])
+    assert st.link_errors == 1 and st.last_error == P.REASONS[P.ERR_OVERRUN]  # no CRC error from a glued frame
+
+
 def ram_address(name):
     """Address of a (static) C variable from gplink's map of the PIC build."""
     text = (FIRMWARE / "build" / "pic" / "firmware.map").read_text()
