@@ -257,6 +257,25 @@ def test_framing_error_does_not_stop_the_receiver(tmp_path, cod):
     assert st.link_errors == 1 and st.last_error == P.REASONS[P.ERR_FRAMING]
 
 
+def test_framing_error_in_the_middle_of_a_frame_does_not_swallow_the_next_frame(tmp_path, cod):
+    """Noise in the middle of a frame: a LOAD's header (sync, LEN = 29, ~LEN, SEQ, TYPE) and
+    two levels arrive, then a byte with a low stop bit (FERR), then a STATUS frame at once.
+    The broken LOAD is dropped and the STATUS answered; a parser left in the LOAD's payload
+    would take the STATUS bytes as levels and answer nothing."""
+    load = P.encode_frame(7, P.CMD_LOAD, bytes([0, 24]) + bytes([10] * 23) + bytes(4))
+    t = START_CYCLE + 1000
+    edges = uart_edges(t, load[:8])
+    edges += uart_edges(edges[-1][0] + round(BIT_CYCLES), b"\x00", stop_bit=0)
+    edges += uart_edges(edges[-1][0] + round(BIT_CYCLES), P.encode_frame(9, P.CMD_STATUS))
+    t = edges[-1][0] + 250_000
+    edges += uart_edges(t, P.encode_frame(10, P.CMD_STATUS))
+    _, tx = run_gpsim(tmp_path, cod, [(None, 750_000)], rx_edges=edges)
+    got = replies(tx)
+    assert [(s, k) for s, k, _ in got] == [(9, P.CMD_STATUS | P.REPLY_ACK), (10, P.CMD_STATUS | P.REPLY_ACK)]
+    st = P.Status.from_payload(got[1][2])
+    assert st.link_errors == 1 and st.last_error == P.REASONS[P.ERR_FRAMING]
+
+
 def test_overrun_resets_the_parser_and_the_next_frame_is_answered(tmp_path, cod):
     """A second frame sent while the board transmits its 36-byte STATUS reply overflows the
     2-byte FIFO (OERR). The receiver is restarted, the stale FIFO bytes and the half frame
