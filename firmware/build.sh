@@ -4,6 +4,8 @@
 #   bash firmware/build.sh host   -> build/host/alm-board-host (the virtual board) and build/host/test_core
 #   bash firmware/build.sh pic-hang -> build/hang/firmware.cod: test build whose loop hangs at level 20
 #                                    (the watchdog test in tests/test_board_gpsim.py)
+#   bash firmware/build.sh pic-wdt -> build/wdt/firmware.cod: test build with the watchdog prescaler at 1:2^ALM_WDT_PS
+#                                    (default 2 = 1:4, 72 ms in gpsim): the test that no command starves the watchdog
 #   bash firmware/build.sh fuzz   -> build/host/fuzz_frames (ASan + UBSan; run: build/host/fuzz_frames 10000000)
 #   bash firmware/build.sh        -> host and pic
 # The PIC build needs the toolchain from firmware/toolchain.sh.
@@ -58,7 +60,8 @@ case "$what" in
     host) build_host ;;
     pic) build_pic ;;
     pic-hang) build_pic hang-obj /hang -DALM_TEST_HANG ;;
+    pic-wdt) build_pic wdt-obj /wdt "-DALM_TEST_WDT_PS=${ALM_WDT_PS:-2}" ;;
     fuzz) build_fuzz ;;
     all) build_host; build_pic ;;
-    *) echo "usage: build.sh [host|pic|pic-hang|fuzz|all]" >&2; exit 2 ;;
+    *) echo "usage: build.sh [host|pic|pic-hang|pic-wdt|fuzz|all]" >&2; exit 2 ;;
 esac

@@ -2,6 +2,7 @@
 with the usart module, pins read back. Needs firmware/toolchain.sh to have run;
 fails (does not skip) without it."""
 
+import os
 import re
 import subprocess
 from pathlib import Path
@@ -71,8 +72,11 @@ class Pc:
         return [self.plain(P.CMD_CHALLENGE), (P.encode_frame(self.seq, kind, bytes(args) + tag), cycles)]
 
 
+RESET = "reset"
+
+
 def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None, extra=()):
-    """steps: list of (frame bytes or None, cycles to run after it). Returns
+    """steps: list of (frame bytes, None or RESET, cycles to run after it). Returns
     (port snapshots after each step, bytes the firmware wrote to TXREG).
     ``rx_edges`` [(cycle, level)]: drive RC7 from this bit-banged waveform instead of
     the usart module (to inject framing errors); ``watch``: more registers whose
@@ -104,6 +108,9 @@ def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None, extra=
     cycle = START_CYCLE
     lines += [f"break c {cycle}", "run"]
     for frame, run_cycles in steps:
+        if frame is RESET:
+            lines.append("reset")  # gpsim's processor reset (a power-on/MCLR reset, not the watchdog)
+            frame = None
         for b in frame or b"":
             lines.append(f"U1.tx = {b}")
         cycle += run_cycles
@@ -419,3 +426,40 @@ def test_compressor_pin_follows_the_level_with_minimum_off_time(tmp_path, cod):
     high = sum(s["C"] >> 1 & 1 for s in snaps[13:])
     assert 16 <= high <= 32, high
     assert [v for _, name, v in run_gpsim.writes if name == "_CCPR2L"][-1] == 153  # level 12 of 20 -> 60 %
+
+
+@pytest.fixture(scope="module")
+def fast_wdt_cod():
+    env = dict(os.environ, ALM_WDT_PS="2")
+    build = subprocess.run(["bash", str(FIRMWARE / "build.sh"), "pic-wdt"], capture_output=True, text=True, env=env)
+    assert build.returncode == 0, build.stderr + build.stdout
+    return FIRMWARE / "build" / "wdt" / "firmware.cod"
+
+
+def test_no_command_keeps_the_loop_from_clearing_the_watchdog(tmp_path, fast_wdt_cod):
+    """The watchdog (1:128, 2.3 s nominal, 0.9 s at the data sheet's minimum) is cleared once
+    per main-loop pass and while waiting for EEPROM writes; transmits block without clearing
+    it. Test build with the prescaler at 1:4 (72 ms in gpsim, 1/12 of the 0.9 s): the longest
+    commands (a 48-h LOAD: MAC over 8 blocks and two records; the 58-byte READ reply, 60 ms on
+    the wire; SET_CODE), an hour boundary and a boot with a stored 48-h schedule must not
+    reset the part. (At 1:2, 36 ms, the LOAD's MAC and checks already reset it.)"""
+    pc = Pc()
+    steps = pc.auth(P.CMD_TIME, bytes([DAY >> 8, DAY & 0xFF, 12, 59, 57]))
+    steps += pc.auth(P.CMD_LOAD, bytes([0]) + bytes(range(1, 21)) * 2 + bytes(range(1, 9)), cycles=4_000_000)
+    steps += [pc.plain(P.CMD_READ, cycles=400_000)]
+    steps += pc.auth(P.CMD_SET_MODE, bytes([1]))
+    steps += pc.auth(P.CMD_SET_CODE, bytes(2), cycles=3_000_000)
+    steps += [(None, 2 * CYCLES_PER_S), pc.plain(P.CMD_STATUS, cycles=300_000)]  # past 13:00
+    steps += [(RESET, int(1.5 * CYCLES_PER_S)), pc.plain(P.CMD_STATUS, cycles=300_000)]
+    _, tx = run_gpsim(tmp_path, fast_wdt_cod, steps)
+    got = replies(tx)
+    kinds = [k for _, k, _ in got]
+    ack = P.REPLY_ACK
+    assert kinds == [P.CMD_CHALLENGE | ack, P.CMD_TIME | ack, P.CMD_CHALLENGE | ack, P.CMD_LOAD | ack,
+                     P.CMD_READ | ack, P.CMD_CHALLENGE | ack, P.CMD_SET_MODE | ack, P.CMD_CHALLENGE | ack,
+                     P.CMD_SET_CODE | ack, P.CMD_STATUS | ack, P.CMD_STATUS | ack], [hex(k) for k in kinds]
+    assert [p[:2] for _, k, p in got if k == P.CMD_CHALLENGE | ack] == [bytes([0, 1])] * 4  # boot 1 throughout
+    assert len(got[4][2]) == 2 + 48  # the longest reply went out whole
+    before, after = (P.Status.from_payload(got[i][2]) for i in (9, 10))
+    assert (before.mode, before.default_reason, before.hour, before.index) == ("optimized", "none", 13, 1)
+    assert after.default_reason == "power-on" and after.count == 48  # the deliberate reset, not the watchdog

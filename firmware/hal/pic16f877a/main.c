@@ -54,6 +54,13 @@ uint16_t hal_room_adc(void)
 
 #define CLRWDT() __asm clrwdt __endasm
 
+/* WDT prescaler bits PS2:0 (1:2^PS). 7 = 1:128: TWDT (DS39582B parameter 31: 7/18/33 ms
+ * min/typ/max) x 128 = 0.9 / 2.3 / 4.2 s. A test build lowers it to prove that no command
+ * keeps the loop from its CLRWDT for anywhere near the minimum (tests/test_board_gpsim.py). */
+#ifndef ALM_TEST_WDT_PS
+#define ALM_TEST_WDT_PS 7
+#endif
+
 void isr(void) __interrupt 0
 {
     if (PIR1 & PIR1_CCP1IF) {
@@ -142,7 +149,7 @@ void hal_outputs(uint8_t leds_b, uint8_t leds_d, uint8_t leds_a, uint8_t relay, 
 static void hal_init(void)
 {
     INTCON = 0;            /* only the 10 ms tick interrupts (enabled in main) */
-    OPTION_REG = 0x8F;     /* pull-ups off, prescaler 1:128 on the WDT: 2.3 s nominal, 0.9 s min */
+    OPTION_REG = 0x88 | ALM_TEST_WDT_PS; /* pull-ups off, prescaler on the WDT (1:128: 2.3 s nominal, 0.9 s min) */
     ADCON1 = 0x8E;         /* AN0 analog (room sensor), the rest digital; result right-justified */
     ADCON0 = 0x81;         /* Fosc/32 (1.6 us Tad at 20 MHz), channel AN0, ADC on */
     CMCON = 0x07;          /* comparators off */
