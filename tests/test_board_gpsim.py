@@ -72,11 +72,12 @@ class Pc:
         return [self.plain(P.CMD_CHALLENGE), (P.encode_frame(self.seq, kind, bytes(args) + tag), cycles)]
 
 
-RESET = "reset"
+RESET = "reset"  # gpsim's processor reset (a power-on/MCLR reset, not the watchdog)
 
 
 def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None, extra=()):
-    """steps: list of (frame bytes, None or RESET, cycles to run after it). Returns
+    """steps: list of (frame bytes, None, or a gpsim command such as RESET, cycles to run
+    after it). Returns
     (port snapshots after each step, bytes the firmware wrote to TXREG).
     ``rx_edges`` [(cycle, level)]: drive RC7 from this bit-banged waveform instead of
     the usart module (to inject framing errors); ``watch``: more registers whose
@@ -108,8 +109,8 @@ def run_gpsim(tmp_path, cod, steps, rx_edges=None, watch=(), eeprom=None, extra=
     cycle = START_CYCLE
     lines += [f"break c {cycle}", "run"]
     for frame, run_cycles in steps:
-        if frame is RESET:
-            lines.append("reset")  # gpsim's processor reset (a power-on/MCLR reset, not the watchdog)
+        if isinstance(frame, str):
+            lines.append(frame)
             frame = None
         for b in frame or b"":
             lines.append(f"U1.tx = {b}")
@@ -364,6 +365,35 @@ def test_clock_keeps_time_while_answering_status_polls(tmp_path, cod):
     assert len(ticks) == int(total_s + (START_CYCLE / CYCLES_PER_S))  # one write per board second
     # every second lands within one reply (38 ms) of its exact cycle
     assert all(abs((c - ticks[0]) - k * 100 * 8 * 6249) < 200_000 for k, c in enumerate(ticks))
+
+
+def test_room_above_the_hand_back_limit_gives_the_ac_back_on_the_chip(tmp_path, cod):
+    """Relay mode, 1-min minimums, hand-back limit 90 °F. An MCP9700 at 0.78 V on AN0 (the
+    room at ~80 °F) keeps the plan running; at 1.0 V (122 °F) for a minute the board goes
+    to default with reason room-too-warm and releases the relay (RE0) and the compressor
+    call (RE1): the AC is back on its own thermostat."""
+    extra = ["module load pullup VS", "VS.resistance = 100", "VS.voltage = 0.78", "node an0",
+             "attach an0 porta0 VS.pin"]
+    limit = P.f_to_adc(90.0)
+    pc = Pc()
+    steps = pc.auth(P.CMD_SET_ACTUATION, bytes([P.OUT_RELAY, 1, 1, limit >> 8, limit & 0xFF]))
+    steps += pc.auth(P.CMD_TIME, bytes([DAY >> 8, DAY & 0xFF, 12, 0, 0]))
+    steps += pc.auth(P.CMD_LOAD, bytes([0, 12]))
+    steps += pc.auth(P.CMD_SET_MODE, bytes([1]))                # 6, 7: relay engaged
+    steps += [(None, int(70 * CYCLES_PER_S)),                   # 8: 70 s at 80 °F: compressor called
+              pc.plain(P.CMD_STATUS, cycles=300_000),           # 9
+              ("VS.voltage = 1.0", int(30 * CYCLES_PER_S)),     # 10: 30 s too warm: not yet
+              (None, int(35 * CYCLES_PER_S)),                   # 11: over a minute: handed back
+              pc.plain(P.CMD_STATUS, cycles=300_000)]           # 12
+    snaps, tx = run_gpsim(tmp_path, cod, steps, extra=extra)
+    got = replies(tx)
+    cool, hot = (P.Status.from_payload(p) for _, k, p in got if k == P.CMD_STATUS | P.REPLY_ACK)
+    assert snaps[7]["E"] & 1 and snaps[8]["E"] == 3 and snaps[10]["E"] == 3  # relay + compressor
+    assert cool.mode == "optimized" and cool.room_temp_f == pytest.approx(80.1, abs=3.0)
+    assert snaps[11]["E"] == 0 and lit(snaps[11]) == bar(0)
+    assert (hot.mode, hot.default_reason, hot.relay_engaged, hot.compressor_on) == (
+        "default", "room-too-warm", False, False)
+    assert hot.room_temp_f > 110
 
 
 @pytest.fixture(scope="module")
