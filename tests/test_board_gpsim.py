@@ -303,12 +303,12 @@ def test_overrun_resets_the_parser_and_the_next_frame_is_answered(tmp_path, cod)
 def test_overrun_in_the_middle_of_a_frame_does_not_swallow_the_next_frame(tmp_path, cod):
     """Frame A's first 4 bytes arrive while the board transmits the STATUS reply to frame 1:
     the FIFO keeps A5 5A, LEN and ~LEN are lost (OERR). A's tail arrives once the board
-    listens again and frame B follows it at once: B must be answered. Firmware that kept
-    the parser's state across the overrun glued the FIFO's sync bytes and A's tail into a
-    bogus header (the tail's bytes as LEN...) whose payload swallowed B's first bytes.
-    On silicon the FIFO hands over A5 5A, so any byte behind the gap becomes LEN; gpsim
-    0.31's FIFO returns its first byte twice (A5 A5), so A's SEQ is 0x5A to complete the
-    stale header the same way (then A's TYPE 0x07 is taken as LEN, 11 bytes: past A's end)."""
+    listens again and frame B follows it at once: B must be answered, and the overrun is
+    the only link error. The protocol-1 firmware fed the FIFO's bytes to its parser after
+    the overrun and glued them to A's tail: a bogus header whose payload swallowed B's first
+    4 bytes (it answered 1 and 4, not 3, and counted a CRC error). On silicon the FIFO hands
+    over A5 5A, so any byte behind the gap becomes LEN; gpsim 0.31's FIFO returns its first
+    byte twice (A5 A5), so A's SEQ is 0x5A to complete the stale header the same way."""
     fr = P.encode_frame
     a = fr(0x5A, P.CMD_SET_LEVEL, bytes([9]) + bytes(4))
     steps = [
