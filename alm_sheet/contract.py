@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
-from .settings import MAX_HOURS
+from .settings import DEFAULTED_FIELDS, MAX_HOURS
 
 INPUTS_SHEET = "Inputs"
 HOURLY_SHEET = "Hourly"
@@ -74,10 +74,24 @@ SCALARS = (
            "Balance offset of the model: with the AC off the room relaxes toward β·Tout + g. 0: the paper's "
            "model; with a small β it is tens of °F (sun, people, appliances; e.g. 68 °F with β = 0.06). "
            "Per-hour values in the Hourly sheet override it."),
+    # The board's actuation (issue #11): what the Results' board columns, mpc and run account.
+    Scalar("board_output", "Board output", "relay / pwm", "relay",
+           "relay: a single-stage AC, level n = n·3 min of compressor per hour, runs and pauses at least the "
+           "minimum times below; pwm: the 0-10 V input of a variable-speed unit, level n = n/20 of Pmax all hour. "
+           "Set the board the same: alm-sheet board actuation.", "text"),
+    Scalar("min_on_min", "Compressor minimum on time", "min", 3,
+           "Shortest compressor run the board allows (relay output), whole minutes 1..15. A level shorter than it "
+           "is not run at all (level 1 = 3 min)."),
+    Scalar("min_off_min", "Compressor minimum off time", "min", 5,
+           "Shortest compressor pause the board allows (relay output), whole minutes 1..15; also waited after the "
+           "board takes the AC over from its thermostat."),
 )
 # Names an older workbook may lack (then the default applies).
-OPTIONAL_SCALARS = ("timezone", "location", "outdoor_coupling", "heat_gain_f")
+OPTIONAL_SCALARS = ("timezone", "location", "outdoor_coupling", "heat_gain_f", "board_output", "min_on_min",
+                    "min_off_min")
 MODEL_SCALARS = ("outdoor_coupling", "heat_gain_f")
+BOARD_SCALARS = ("board_output", "min_on_min", "min_off_min")
+DEFAULTED_SCALARS = DEFAULTED_FIELDS  # left out of the inputs digest at their defaults
 SCALAR_BY_NAME = {s.name: s for s in SCALARS}
 SETTINGS_FIELDS = tuple(s.name for s in SCALARS if s.name not in ("timezone", "location"))
 

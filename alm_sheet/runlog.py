@@ -40,7 +40,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import AlmSheetError, InputError
-from .settings import Settings
+from .settings import DEFAULTED_FIELDS, Settings
 
 UTC = dt.timezone.utc
 SCHEMA_VERSION = "1"
@@ -98,9 +98,10 @@ ADDED_COLUMNS = ("room_temp_measured_f", "room_temp_predicted_f", "room_temp_sou
 ADAPT_TABLE_COLUMNS = ("hour_utc", "accepted", "reason", "epsilon", "gamma_f_per_kw", "outdoor_coupling",
                        "heat_gain_f", "cand_epsilon", "cand_gamma_f_per_kw", "cand_outdoor_coupling",
                        "cand_heat_gain_f", "rmse_candidate_f", "rmse_current_f", "hours")
-# The power an hour's cost is counted with: the level the board acknowledged, else the estimate
-# of what it ran on its own (its last plan or the AC's thermostat) -- never $0 for a lost push.
-COST_POWER_SQL = "coalesce(power_sent_kw, power_est_kw)"
+# The power an hour's cost is counted with: the energy the board delivers for the level it ran
+# (the level acknowledged, else its last plan), else the estimate of what the AC's thermostat ran
+# -- never $0 for a lost push. A log written before energy_board_kwh existed: the level's power.
+COST_POWER_SQL = "coalesce(energy_board_kwh, power_sent_kw, power_est_kw)"
 STEP_NAMES = tuple(c[0] for c in STEP_COLUMNS)
 JSON_COLUMNS = ("plan_levels", "plan_power_kw", "window_prices", "window_forecast")
 
@@ -376,10 +377,10 @@ def _unlock(lock):
 
 def settings_json(settings: Settings) -> str:
     values = dataclasses.asdict(settings)
-    # β and g at the paper's values are left out: a log begun before they existed resumes
-    # without a "settings changed" event.
+    # β and g at the paper's values and the board's factory actuation are left out: a log begun
+    # before they existed resumes without a "settings changed" event.
     for f in dataclasses.fields(settings):
-        if f.name in ("outdoor_coupling", "heat_gain_f") and values[f.name] == f.default:
+        if f.name in DEFAULTED_FIELDS and values[f.name] == f.default:
             del values[f.name]
     return json.dumps(values, sort_keys=True)
 
@@ -406,8 +407,8 @@ def headline_text(summary: dict, console: bool = False, previous: Optional[dict]
     - **cost settled + estimated**: settled at RT once the RT price is known, the hours not
       settled yet at the price used (the best estimate of the bill; it can go down when an
       hour settles lower than estimated);
-    - **cost at the price used**: Σ price used × power (``cost_so_far_usd``, the Run sheet's
-      column; it never goes down while the AC runs at non-negative prices).
+    - **cost at the price used**: Σ price used × energy the board delivers (``cost_so_far_usd``,
+      the Run sheet's column; it never goes down while the AC runs at non-negative prices).
 
     ``console=False`` (run-report's "In short"), e.g. 'cost settled + estimated $20.8412 over 24
     hours run: $19.9012 settled at RT (23 h) + $0.9400 estimated at the price used (1 h not
@@ -615,8 +616,8 @@ def write_report(log_path, target, now=None):
         ("Hours missed (service not running; cost and discomfort unknown)", missed, "h"),
         ("Hours with the plan acknowledged by the board", len(acked), "h"),
         ("Events (failures and notices)", len(events), ""),
-        ("Cost at the price used, hours run (Σ price used × power of the level sent, else of the estimate)", cost,
-         "$"),
+        ("Cost at the price used, hours run (Σ price used × energy the board delivers for its level, else the "
+         "thermostat's estimate)", cost, "$"),
         ("Cost settled + estimated, hours run (settled at RT + estimate at the price used)",
          costs["settled"] + costs["estimate"], "$"),
         ("Cost at settled RT prices, hours settled", costs["settled"], "$"),

@@ -28,6 +28,12 @@ PRICE_UNITS = {
     "cents/kwh": 10.0,
 }
 COMFORT_MODES = ("soft", "hard")
+BOARD_OUTPUTS = ("relay", "pwm")  # the board's output modes (alm_sheet.actuation)
+MIN_ON_OFF_RANGE_MIN = (1, 15)  # the board's minimum on/off times (firmware: SET_ACTUATION)
+# Fields left out of the inputs digest and a run log's settings while at their defaults, so a
+# workbook or a log made before they existed keeps its digest and resumes without a "settings
+# changed" event: the generalized model's β and g, and the board's actuation.
+DEFAULTED_FIELDS = ("outdoor_coupling", "heat_gain_f", "board_output", "min_on_min", "min_off_min")
 
 
 def price_factor_to_per_mwh(price_unit: str) -> float:
@@ -62,6 +68,17 @@ class Settings:
     discomfort_penalty_per_f_h: float = 1000.0  # $ per °F·h outside the zone (soft mode)
     comfort_mode: str = "soft"  # "soft" (penalised) or "hard" (infeasible day is an error)
     price_unit: str = "$/MWh"
+    # The board's actuation (alm_sheet.actuation): "relay" (single-stage AC: level n = n·3 min of
+    # compressor, each run and pause at least min_on_min / min_off_min) or "pwm" (0-10 V input of
+    # a variable-speed unit: level n = n/20 of Pmax all hour, no minimum times).
+    board_output: str = "relay"
+    min_on_min: float = 3.0  # minutes, whole, 1..15
+    min_off_min: float = 5.0  # minutes, whole, 1..15
+
+    @property
+    def board(self) -> dict:
+        """The actuation keywords of :func:`alm_sheet.actuation.board_delivery` for this board."""
+        return {"mode": self.board_output, "min_on_min": int(self.min_on_min), "min_off_min": int(self.min_off_min)}
 
     @property
     def hard_comfort(self) -> bool:
@@ -103,7 +120,7 @@ class Settings:
         """Check every field; raise :class:`InputError` naming ``where(field)``."""
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("comfort_mode", "price_unit"):
+            if f.name in ("comfort_mode", "price_unit", "board_output"):
                 continue
             if value is None and f.name in ("ramp_kw_per_h", "p_initial_kw"):
                 continue
@@ -172,6 +189,14 @@ class Settings:
             raise InputError(
                 f"comfort_mode must be 'soft' or 'hard', got {self.comfort_mode!r}", where("comfort_mode")
             )
+        if self.board_output not in BOARD_OUTPUTS:
+            raise InputError(f"board_output must be 'relay' or 'pwm', got {self.board_output!r}", where("board_output"))
+        lo, hi = MIN_ON_OFF_RANGE_MIN
+        for name in ("min_on_min", "min_off_min"):
+            value = getattr(self, name)
+            if not (lo <= value <= hi and float(value).is_integer()):
+                raise InputError(f"{name} must be a whole number of minutes {lo}..{hi} (the board's range), "
+                                 f"got {value:g}", where(name))
         try:
             price_factor_to_per_mwh(self.price_unit)
         except InputError as exc:

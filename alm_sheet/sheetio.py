@@ -136,6 +136,8 @@ def read_settings(store: CellStore):
             text = "" if raw is None else str(raw).strip()
             # An empty time zone is no time zone (hours step by one wall-clock hour), not Chicago's.
             values[scalar.name] = text if scalar.name == "timezone" else (text or scalar.default)
+            if scalar.name == "board_output":
+                values[scalar.name] = values[scalar.name].lower()
         else:
             values[scalar.name] = _number(store, raw, sheet, letter, r1, scalar.name,
                                           allow_empty=scalar.kind == "optional")
@@ -396,10 +398,10 @@ def inputs_digest(settings: Settings, hourly: HourlyInputs) -> str:
 
     from dataclasses import fields
 
-    # β and g at the paper's values are left out, so a workbook optimized before they existed
-    # keeps its digest (and stays "current" for push).
+    # β and g at the paper's values and the board's factory actuation are left out, so a workbook
+    # optimized before they existed keeps its digest (and stays "current" for push).
     parts = [text(getattr(settings, f.name)) for f in fields(settings)
-             if not (f.name in C.MODEL_SCALARS and getattr(settings, f.name) == f.default)]
+             if not (f.name in C.DEFAULTED_SCALARS and getattr(settings, f.name) == f.default)]
     for column in (hourly.hour_start, hourly.price_da, hourly.t_out_f, hourly.comfort_min_f, hourly.comfort_max_f):
         parts.append(",".join(text(v) for v in column))
     if hourly.heat_gain_f is not None:

@@ -167,3 +167,53 @@ def test_run_accounts_what_the_board_delivers_for_the_levels_sent(tmp_path):
     for r in rows:
         assert r["cost_board_usd"] == pytest.approx(r["price_used_per_mwh"] * r["energy_board_kwh"] / 1000)
     json.dumps(rows[0]["energy_board_kwh"])  # a plain number in the log
+
+
+def _run_sim(tmp_path, steps=3, settings=None, t_out="95", start="2023-08-15T11:00"):
+    """`alm-sheet run` for ``steps`` simulated hours on the virtual board; returns (rows, settings)."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "tests" / "fixtures" / "model"))
+    import make_golden_run
+
+    from alm_sheet.board.sim import VirtualBoard
+    from alm_sheet.cli import main
+    from alm_sheet.runlog import RunLog
+
+    if settings is None:
+        settings = tmp_path / "settings.xlsx"
+        shutil.copy(ROOT / "tests" / "fixtures" / "model" / "old_format_hot.xlsx", settings)
+    prices = make_golden_run.prices_file(tmp_path / "prices.csv")
+    with VirtualBoard(code=4321) as vb:
+        code = main(["run", "--settings", str(settings), "--prices", str(prices), "--location",
+                     "HB_HOUSTON", "--port", vb.port, "--code", "4321", "--clock", "sim", "--log",
+                     str(tmp_path / "r.sqlite"), "--backoff", "0", "--start", start, "--steps", str(steps),
+                     "--t-out", t_out])
+    assert code == 0
+    with RunLog.open(tmp_path / "r.sqlite", lock=False) as log:
+        return log.rows(), log.settings(), log.cost_summary()
+
+
+def test_run_counts_its_cost_with_the_energy_the_board_delivers(tmp_path):
+    """The run's cost (the hour's, the running total, the settled one and the headline) is the
+    energy the board delivers for the level sent, not level·Pmax/20: the first hour's take-over
+    waits 5 min, so level 19 of a 20 kW unit costs 55 min of it."""
+    from alm_sheet.runlog import headline_text
+
+    rows, settings, summary = _run_sim(tmp_path)
+    sent = [r["level_sent"] for r in rows]
+    energy = delivered_power_kw(sent, settings.p_max_kw)
+    assert energy[0] < rows[0]["power_sent_kw"]
+    for r, e in zip(rows, energy):
+        assert r["cost_hour_usd"] == pytest.approx(r["price_used_per_mwh"] * e / 1000)
+        assert r["cost_board_usd"] == pytest.approx(r["cost_hour_usd"])
+        if r["rt_settled_per_mwh"] is not None:
+            assert r["cost_settled_usd"] == pytest.approx(r["rt_settled_per_mwh"] * e / 1000)
+    assert rows[-1]["cost_so_far_usd"] == pytest.approx(sum(r["price_used_per_mwh"] * e / 1000
+                                                            for r, e in zip(rows, energy)))
+    level_cost = sum(r["price_used_per_mwh"] * r["power_sent_kw"] / 1000 for r in rows)
+    assert rows[-1]["cost_so_far_usd"] < level_cost - 1e-4
+    total = summary["settled"] + summary["estimate"]
+    assert total == pytest.approx(sum((r["rt_settled_per_mwh"] if r["cost_settled_usd"] is not None
+                                       else r["price_used_per_mwh"]) * e / 1000 for r, e in zip(rows, energy)))
+    assert f"${total:.4f}" in headline_text(summary)

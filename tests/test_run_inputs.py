@@ -11,6 +11,7 @@ import numpy as np
 import openpyxl
 import pytest
 
+from alm_sheet.actuation import delivered_power_kw
 from alm_sheet.board.sim import VirtualBoard
 from alm_sheet.plan import solve_power
 from alm_sheet.runlog import RunLog
@@ -100,8 +101,8 @@ def test_local_file_once_and_missed_hours(tmp, run_cli):
     ws = openpyxl.load_workbook(tmp / "report.xlsx")["Run"]
     summary = {ws.cell(i, 1).value: ws.cell(i, 2).value for i in range(3, 28) if ws.cell(i, 1).value}
     assert summary["Hours missed (service not running; cost and discomfort unknown)"] == 3
-    assert summary["Cost at the price used, hours run (Σ price used × power of the level sent, else of the "
-                   "estimate)"] == pytest.approx(run_cost)
+    assert summary["Cost at the price used, hours run (Σ price used × energy the board delivers for its level, "
+                   "else the thermostat's estimate)"] == pytest.approx(run_cost)
     assert summary["Cost settled + estimated, hours run (settled at RT + estimate at the price used)"] == \
         pytest.approx(settled + estimate)
     assert summary["Cost at settled RT prices, hours settled"] == pytest.approx(settled)
@@ -361,4 +362,7 @@ def test_solver_failure_through_the_cli_keeps_the_previous_plan_shifted(tmp, run
     assert [e["hour_utc"] for e in events if e["kind"] == "solver"] == [r8["hour_utc"], r9["hour_utc"]]
     # A kept hour is priced as any other (the RT price just cleared), for the level the board acknowledged.
     assert r9["price_source"] == "RT just cleared" and r9["price_used_per_mwh"] != r9["window_prices"][0]
-    assert r9["cost_hour_usd"] == pytest.approx(r9["price_used_per_mwh"] * r9["level_sent"] * 20.0 / 20 / 1000)
+    # (the energy the board delivers for it, after the levels of the hours before: min on/off included)
+    delivered = delivered_power_kw([r["level_sent"] for r in rows], 20.0)
+    assert r9["energy_board_kwh"] == pytest.approx(delivered[3])
+    assert r9["cost_hour_usd"] == pytest.approx(r9["price_used_per_mwh"] * delivered[3] / 1000)

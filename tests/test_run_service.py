@@ -20,6 +20,7 @@ from pathlib import Path
 import openpyxl
 import pytest
 
+from alm_sheet.actuation import delivered_power_kw
 from alm_sheet.board.sim import VirtualBoard
 from fixtures.prices.server import FIXTURES, Response
 
@@ -95,21 +96,25 @@ def expected_hours():
 
 
 def check_accounting(log_rows, rt):
-    """Realised cost == Σ price × power of the level actually sent, and for an hour whose push was
-    not acknowledged the power the board ran on its own (estimated: never $0, issue #14 item 10);
-    prices are what was published. Once settled, the hour's cost at RT is kept beside it."""
+    """Realised cost == Σ price × energy the board delivers for the level actually sent (min on/off
+    included, issue #11: at most the level's level/20·Pmax), and for an hour whose push was not
+    acknowledged what the board ran on its own (its last plan's level, else the thermostat's
+    estimate: never $0, issue #14 item 10); prices are what was published. Once settled, the
+    hour's cost at RT is kept beside it."""
     total = 0.0
     for r in log_rows:
         if r["level_sent"] is not None:
-            total += r["price_used_per_mwh"] * r["level_sent"] * P_MAX_KW / 20 / 1000
+            assert 0 <= r["energy_board_kwh"] <= r["level_sent"] * P_MAX_KW / 20 + 1e-12
+            total += r["price_used_per_mwh"] * r["energy_board_kwh"] / 1000
         elif r["kind"] == "step":
+            energy = r["energy_board_kwh"] if r["energy_board_kwh"] is not None else r["power_est_kw"]
             assert r["power_sent_kw"] is None and r["cost_hour_usd"] == pytest.approx(
-                r["price_used_per_mwh"] * r["power_est_kw"] / 1000)
-            total += r["price_used_per_mwh"] * r["power_est_kw"] / 1000
+                r["price_used_per_mwh"] * energy / 1000)
+            total += r["price_used_per_mwh"] * energy / 1000
         assert r["cost_so_far_usd"] == pytest.approx(total, abs=1e-9)
         if r["kind"] == "step" and r["rt_settled_per_mwh"] is not None:
-            power = r["power_sent_kw"] if r["power_sent_kw"] is not None else r["power_est_kw"]
-            assert r["cost_settled_usd"] == pytest.approx(r["rt_settled_per_mwh"] * power / 1000)
+            energy = r["energy_board_kwh"] if r["energy_board_kwh"] is not None else r["power_est_kw"]
+            assert r["cost_settled_usd"] == pytest.approx(r["rt_settled_per_mwh"] * energy / 1000)
         h = local_hour(r)
         if r["kind"] == "step" and r["price_source"] == "RT just cleared":
             # the RT price of the hour that ended just before (never a later one)
@@ -133,6 +138,9 @@ def test_simulated_day_against_the_virtual_board(env, run_cli):
     assert all(r["level_sent"] == r["level_planned"] == r["board_level"] for r in log_rows)
     seen = board_levels(lines)
     assert {local_hour(r): r["level_sent"] for r in log_rows} == seen  # what the board itself showed
+    # the cost counts what the board delivers for the day's levels (its first hour waits 5 min)
+    assert [r["energy_board_kwh"] for r in log_rows] == pytest.approx(
+        delivered_power_kw([r["level_sent"] for r in log_rows], P_MAX_KW).tolist())
     total = check_accounting(log_rows, rt)
     assert total == pytest.approx(log_rows[-1]["cost_so_far_usd"]) and total > 1.0
     # DA for tomorrow is used only from 14:00: before that the late window hours are forecast

@@ -23,8 +23,9 @@ One step, at the start of hour ``h`` (aligned to the ISO's clock hour in its tim
    plan until its link timeout, then hands the AC back to its thermostat).
 6. **log** — one row in the SQLite log (:mod:`alm_sheet.runlog`).
 
-Accounting: ``cost_hour_usd`` = price used for the hour × power of the level the board
-acknowledged / 1000 (nothing acknowledged: 0 — the service sent nothing that hour). An hour
+Accounting: ``cost_hour_usd`` = price used for the hour × energy the board delivers for the
+level it ran (``energy_board_kwh``: the level acknowledged, else its last plan's, min on/off times
+included, :mod:`alm_sheet.actuation`) / 1000; in its fail-safe the thermostat's estimate. An hour
 the service was not running at all (a ``missed`` row) has no cost and no discomfort (NULL:
 unknown, not 0); "so far" totals cover the hours run and say how many were missed. The
 room-temperature estimate and the discomfort use ``power_est_kw``: the level sent, else the

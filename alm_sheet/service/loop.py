@@ -127,11 +127,13 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
     if price_failed and price_source:
         price_source += " (cached)"
     power_sent = float(level_to_power_kw(level_sent, s.p_max_kw)) if level_sent is not None else None
-    # No push acknowledged: the AC ran what the board did on its own (p_est), not nothing.
-    power_cost = power_sent if power_sent is not None else p_est
+    energy_board = board_energy_kwh(cfg, log, hour, level_sent, last_acked, getattr(status, "output_mode", None))
+    # The cost counts the energy the board delivers for the level it ran (sent, else its last
+    # plan; min on/off times included), not level·Pmax/20 (power_sent_kw, logged beside it). In
+    # its fail-safe the AC ran its thermostat (p_est), not nothing.
+    power_cost = energy_board if energy_board is not None else p_est  # kWh in one hour = kW
     cost_hour = float(hourly_cost(price_used, power_cost)) if price_used is not None else None
     settled = rt.get(hour)
-    energy_board = board_energy_kwh(cfg, log, hour, level_sent, last_acked, getattr(status, "output_mode", None))
     disc = float(discomfort_f_h(temp_end, s.comfort_min_f, s.comfort_max_f))
     disc = 0.0 if disc < 1e-6 else disc
     row = {
