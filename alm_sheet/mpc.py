@@ -321,6 +321,9 @@ class MpcResult:
     energy_board_hour: Optional[np.ndarray] = None
     temp_board_f: Optional[np.ndarray] = None
     board_actuation: str = ""
+    # The levels the board ran, where they are not those of power_kw: a run log's (power_kw is
+    # then what the board delivered for them, min on/off included). None: power_kw's levels.
+    levels_run: Optional[np.ndarray] = None
 
     @property
     def cost_board_rt_hour(self):
@@ -344,6 +347,8 @@ class MpcResult:
 
     @property
     def level(self):
+        if self.levels_run is not None:
+            return np.asarray(self.levels_run, dtype=int)
         return power_to_level(self.power_kw, self.settings.p_max_kw)
 
     def _discomfort(self, temp):
@@ -679,7 +684,7 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
                      f"({'interpolated' if options.rt_gap_fill == 'interpolate' else 'interpolated or DA'})")
     from . import actuation
 
-    board = actuation.board_settings()
+    board = actuation.board_settings(settings.board_output, settings.min_on_min, settings.min_off_min)
     board_kwh, board_temp = actuation.board_delivery(
         power_to_level(power, settings.p_max_kw), settings.p_max_kw, settings.t_initial_f, t_out, plant.epsilon,
         plant.gamma_f_per_kw, **plant.drive(plant_gain), **board)

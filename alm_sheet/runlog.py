@@ -481,7 +481,10 @@ def mpc_result_from_log(log: RunLog):
     rt_raw = col("rt_settled_per_mwh")
     rt = np.where(np.isnan(rt_raw), used, rt_raw)
     t_out = col("t_out_f", float(np.nanmean(col("t_out_f"))) if any(r["t_out_f"] is not None for r in rows) else 85.0)
+    # What the AC ran: the board's delivery for its level (min on/off included), else the
+    # thermostat's estimate; the level column shows the level the board ran, not that power's.
     power = col("power_est_kw", 0.0)
+    levels_run = np.array([_level_run(r, settings.p_max_kw, p) for r, p in zip(rows, power)], dtype=int)
     # The room at each hour's end: measured where the next hour started from a measurement,
     # else the model's prediction (the MPC sheet's room column and its discomfort).
     temp = np.where(np.isnan(measured_end_f(rows)), col("temp_end_f", settings.t_initial_f), measured_end_f(rows))
@@ -526,7 +529,7 @@ def mpc_result_from_log(log: RunLog):
         snapshot_price=snap_price, snapshot_forecast=snap_fc, power_da_plan_kw=p_da, temp_da_plan_f=temp_da,
         power_perfect_kw=p_hind, temp_perfect_f=temp_hind, power_inelastic_kw=p_in, temp_inelastic_f=temp_in,
         day=day, settings=settings, options=options, solver=meta.get("solver", "highs"), heat_gain_f=gain,
-        forecast_name="the service's own (the Run sheet's outdoor temperatures)",
+        forecast_name="the service's own (the Run sheet's outdoor temperatures)", levels_run=levels_run,
         notes=([f"{int(np.isnan(rt_raw).sum())} hour(s) not settled at RT yet: priced at the price used"]
                if np.isnan(rt_raw).any() else [])
         + ([f"{int(np.isfinite(measured_end_f(rows)).sum())} of {n} hour(s) end at a measured room temperature: "
@@ -538,6 +541,20 @@ def mpc_result_from_log(log: RunLog):
             "was assumed to run (its last plan or the thermostat), an estimate; the Run sheet leaves their cost "
             "empty (unknown)"] if missed else []),
     )
+
+
+def _level_run(row, p_max_kw, power_kw) -> int:
+    """The level the board ran in a logged hour: the one sent, else its last plan's (from
+    ``power_basis``), else (the thermostat) the level nearest the estimated power."""
+    from .levels import power_to_level
+
+    if row.get("level_sent") is not None:
+        return int(row["level_sent"])
+    basis = row.get("power_basis") or ""
+    prefix = "board on its last plan (level "
+    if basis.startswith(prefix):
+        return int(basis[len(prefix):].rstrip(")"))
+    return int(power_to_level(np.array([power_kw]), p_max_kw)[0])
 
 
 def measured_end_f(rows) -> np.ndarray:

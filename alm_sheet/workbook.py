@@ -412,8 +412,8 @@ def _results_print_layout(ws, last_row):
 
     input_print_layout(ws.parent, last_row - C.RESULTS_FIRST_ROW + 1)
     ws.row_dimensions[C.RESULTS_HEADER_ROW].height = 30  # the wrapped two-line headers, not over row 17
-    # The plan's columns (to the note); the board's columns right of it stay off the page.
-    fit_to_page_width(ws, C.RESULT_BY_NAME["comfort_note"].letter, max(last_row, C.RESULTS_HEADER_ROW), landscape=True,
+    # The plan's columns and, right of its note, what the board runs of it (N..Q): one page wide.
+    fit_to_page_width(ws, C.RESULT_COLUMNS[-1].letter, max(last_row, C.RESULTS_HEADER_ROW), landscape=True,
                       title_rows=f"{C.RESULTS_HEADER_ROW}:{C.RESULTS_HEADER_ROW}")
 
 

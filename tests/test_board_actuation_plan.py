@@ -217,3 +217,164 @@ def test_run_counts_its_cost_with_the_energy_the_board_delivers(tmp_path):
     assert total == pytest.approx(sum((r["rt_settled_per_mwh"] if r["cost_settled_usd"] is not None
                                        else r["price_used_per_mwh"]) * e / 1000 for r, e in zip(rows, energy)))
     assert f"${total:.4f}" in headline_text(summary)
+
+
+# --- the board's settings as workbook Inputs: board_output, min_on_min, min_off_min ---------------
+
+def _book(tmp_path, name="board.xlsx", **overrides):
+    """A 30 kW unit on an 82 °F day: holding 75 °F needs 4.67 kW, level 3 (9 min of compressor)."""
+    from alm_sheet.workbook import write_template
+
+    path = tmp_path / name
+    prices = [30.0 + 4 * (k % 6) for k in range(12)]
+    write_template(path, hours=list(range(12)), prices=prices, t_out=[82.0] * 12, rt_prices=[p + 3 for p in prices],
+                   settings_overrides={"p_max_kw": 30.0, "t_initial_f": 75.0, **overrides})
+    return path
+
+
+def test_a_workbook_set_to_a_10_min_minimum_run_gets_the_energy_that_honours_it(tmp_path, run_cli):
+    """min_on_min 10 in the Inputs: level 3 asks for 9 min, shorter than the minimum run, so the
+    board never starts the compressor; optimize's and mpc's board columns say so (the default
+    3 min runs it), and name the settings they assumed."""
+    book = _book(tmp_path, min_on_min=10)
+    code, out, err = run_cli("optimize", book)
+    assert code == 0, err
+    wb = openpyxl.load_workbook(book)
+    levels = [int(v) for v in _named(wb, "level_elastic")]
+    assert set(levels) == {3}
+    energy = _named(wb, "energy_board_hour")
+    assert energy == pytest.approx(delivered_power_kw(levels, 30.0, 10, 5).tolist())
+    assert energy == [0.0] * 12  # not run at all
+    assert delivered_power_kw(levels, 30.0, 3, 5)[1:].tolist() == [4.5] * 11  # the factory 3 min runs it
+    assert _named(wb, "board_actuation") == "relay, min on 10 min, min off 5 min"
+    temp_board = _named(wb, "temp_board_f")
+    assert temp_board == pytest.approx(simulate_temperature_f(75.0, [82.0] * 12, energy, 0.8, -1.5).tolist())
+    assert temp_board[-1] > 81.5 and sum(_named(wb, "discomfort_board_hour")) > 30
+    code, out, err = run_cli("mpc", book)
+    assert code == 0, err
+    wb = openpyxl.load_workbook(book)
+    mpc_levels = [int(v) for v in _named(wb, "mpc_level")]
+    assert _named(wb, "mpc_energy_board_hour") == pytest.approx(delivered_power_kw(mpc_levels, 30.0, 10, 5).tolist())
+    assert _named(wb, "mpc_board_actuation") == "relay, min on 10 min, min off 5 min"
+
+
+def test_a_pwm_board_delivers_the_energy_of_the_levels(tmp_path, run_cli):
+    """board_output pwm (0-10 V, variable speed): level n is n/20 of Pmax all hour, no minimum
+    times, so the board's energy is the planned levels' exactly."""
+    book = _book(tmp_path, board_output="pwm", min_on_min=15, min_off_min=15)
+    code, out, err = run_cli("optimize", book)
+    assert code == 0, err
+    wb = openpyxl.load_workbook(book)
+    levels = [int(v) for v in _named(wb, "level_elastic")]
+    assert _named(wb, "energy_board_hour") == pytest.approx([lv * 30.0 / 20 for lv in levels], abs=1e-12)
+    assert _named(wb, "temp_board_f") == pytest.approx(
+        simulate_temperature_f(75.0, [82.0] * 12, [lv * 30.0 / 20 for lv in levels], 0.8, -1.5).tolist())
+    assert _named(wb, "board_actuation").startswith("pwm")
+    code, out, err = run_cli("mpc", book)
+    assert code == 0, err
+    wb = openpyxl.load_workbook(book)
+    assert _named(wb, "mpc_energy_board_hour") == pytest.approx(
+        [int(v) * 30.0 / 20 for v in _named(wb, "mpc_level")], abs=1e-12)
+
+
+@pytest.mark.parametrize("name, value, cell, says", [
+    ("min_on_min", 20, "B23", "min_on_min must be a whole number of minutes 1..15"),
+    ("min_off_min", 2.5, "B24", "min_off_min must be a whole number of minutes 1..15"),
+    ("min_on_min", 0, "B23", "got 0"),
+    ("board_output", "triac", "B22", "board_output must be 'relay' or 'pwm', got 'triac'"),
+])
+def test_a_bad_board_setting_names_the_sheet_and_cell(tmp_path, run_cli, name, value, cell, says):
+    from alm_sheet import contract
+
+    assert contract.scalar_ref(name) == f"Inputs!${cell[0]}${cell[1:]}"
+    book = _book(tmp_path, **{name: value})
+    before = book.read_bytes()
+    for command in ("optimize", "mpc"):
+        code, out, err = run_cli(command, book)
+        assert code == 2, (command, err)
+        line, = err.strip().splitlines()
+        assert f"Inputs!{cell}" in line and name in line and says in line, line
+    assert book.read_bytes() == before
+
+
+def test_a_workbook_without_the_board_inputs_opens_with_the_factory_settings(tmp_path, run_cli):
+    """A workbook made before the Inputs existed (the committed old-format fixture) plans as
+    before: relay, 3/5 min, and the inputs digest it had."""
+    from alm_sheet.sheetio import read_settings
+    from alm_sheet.workbook import _store
+
+    old = tmp_path / "old.xlsx"
+    shutil.copy(ROOT / "tests" / "fixtures" / "model" / "old_format_hot.xlsx", old)
+    assert "min_on_min" not in openpyxl.load_workbook(old).defined_names
+    settings = read_settings(_store(old))[0]
+    assert (settings.board_output, settings.min_on_min, settings.min_off_min) == ("relay", 3, 5)
+    code, out, err = run_cli("optimize", old)
+    assert code == 0, err
+    wb = openpyxl.load_workbook(old)
+    assert _named(wb, "board_actuation") == "relay, min on 3 min, min off 5 min"
+    levels = [int(v) for v in _named(wb, "level_elastic")]
+    assert _named(wb, "energy_board_hour") == pytest.approx(delivered_power_kw(levels, settings.p_max_kw).tolist())
+
+
+def test_the_board_settings_at_their_defaults_keep_the_inputs_digest(tmp_path):
+    """Written explicitly at the factory values they change no digest; another value does."""
+    from alm_sheet.sheetio import inputs_digest, read_inputs
+    from alm_sheet.workbook import _store
+
+    def digest(path):
+        settings, hourly, _ = read_inputs(_store(path))
+        return inputs_digest(settings, hourly)
+
+    base = digest(_book(tmp_path, "a.xlsx"))
+    assert digest(_book(tmp_path, "b.xlsx", board_output="relay", min_on_min=3, min_off_min=5)) == base
+    assert digest(_book(tmp_path, "c.xlsx", min_on_min=4)) != base
+    assert digest(_book(tmp_path, "d.xlsx", board_output="pwm")) != base
+
+
+def test_run_counts_nothing_for_a_level_shorter_than_the_minimum_run(tmp_path):
+    """A 200 kW unit holding 75 °F at 90 °F needs 10 kW: level 1, 3 min of compressor. With the
+    settings workbook's min_on_min 5 the board never runs it: the run's energy and cost for those
+    hours are 0 (not 10 kWh), and its room estimate warms, so a later window plans more."""
+    from alm_sheet.workbook import write_template
+
+    book = tmp_path / "s.xlsx"
+    write_template(book, hours=list(range(24)), prices=[30.0] * 24, t_out=[90.0] * 24,
+                   settings_overrides={"p_max_kw": 200.0, "t_initial_f": 75.0, "min_on_min": 5, "min_off_min": 5,
+                                       "location": "HB_HOUSTON"})
+    rows, settings, summary = _run_sim(tmp_path, steps=3, settings=book, t_out="90", start="2023-08-15T01:00")
+    assert (settings.min_on_min, settings.min_off_min) == (5, 5)
+    assert rows[0]["level_sent"] == 1 and rows[0]["power_sent_kw"] == pytest.approx(10.0)
+    ones = [r for r in rows if r["level_sent"] == 1]
+    for r in ones:
+        assert r["energy_board_kwh"] == 0.0 and r["cost_hour_usd"] == 0.0 and r["power_est_kw"] == 0.0
+    # the room, with nothing delivered, relaxes toward 90 °F: 0.8·75 + 0.2·90 = 78 °F
+    assert rows[0]["temp_end_f"] == pytest.approx(78.0)
+    assert rows[1]["temp_start_f"] == pytest.approx(78.0) and rows[1]["level_sent"] > 1
+    assert summary["price_used"] == pytest.approx(sum(r["cost_hour_usd"] for r in rows))
+    assert summary["price_used"] < sum(r["price_used_per_mwh"] * r["power_sent_kw"] / 1000 for r in rows)
+
+
+def test_push_says_what_the_board_runs_with_the_workbooks_settings_and_warns_when_the_board_differs(
+        tmp_path, run_cli):
+    """push does not send the board's actuation (SET_ACTUATION also sets the hand-back limit, which
+    the workbook does not hold); it accounts the workbook's minimum times and warns when the
+    board's output mode (in its STATUS) is not the workbook's board_output."""
+    from alm_sheet.board.sim import VirtualBoard
+
+    book = _book(tmp_path, min_on_min=10)
+    assert run_cli("optimize", book)[0] == 0
+    with VirtualBoard(code=4321) as vb:
+        assert run_cli("board", "actuation", "pwm", "--port", vb.port, "--code", "4321")[0] == 0
+        code, out, err = run_cli("push", book, "--port", vb.port, "--code", "4321", "--start-hour", 0)
+        assert code == 0, err
+        assert "the board runs 1.80 h of full power of the 1.80 h planned (pwm output)" in out
+        assert ("alm-sheet: warning: the board's output is pwm but the workbook's board_output says relay: its "
+                "Results account relay; set the board with 'alm-sheet board actuation relay --min-on 10 "
+                "--min-off 5' (or the workbook's board_output to pwm)") in err
+        assert run_cli("board", "actuation", "relay", "--min-on", "10", "--min-off", "5", "--port", vb.port,
+                       "--code", "4321")[0] == 0
+        code, out, err = run_cli("push", book, "--port", vb.port, "--code", "4321", "--start-hour", 0)
+        assert code == 0, err
+        assert ("the board runs 0.00 h of full power of the 1.80 h planned (relay output; compressor minimum on "
+                "10 / off 5 min, the workbook's: set the board the same with 'alm-sheet board actuation')") in out
+        assert "warning" not in err

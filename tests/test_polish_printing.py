@@ -34,7 +34,9 @@ def test_sheets_print_one_page_wide_with_print_areas(tmp_path):
         assert ws.print_area, name
         assert ws.sheet_properties.pageSetUpPr.fitToPage and ws.page_setup.fitToWidth == 1, name
     rs = wb[C.RESULTS_SHEET]
-    assert rs.print_area.endswith(f"$M${C.RESULTS_FIRST_ROW + 23}") or rs.print_area.endswith(f"M{C.RESULTS_FIRST_ROW + 23}")
+    # the plan (A..M) and what the board runs of it (N..Q, issue #11) on the page
+    assert C.RESULT_BY_NAME["discomfort_board_hour"].letter == "Q"
+    assert rs.print_area.replace("$", "").endswith(f":Q{C.RESULTS_FIRST_ROW + 23}"), rs.print_area
     assert rs.print_title_rows and str(C.RESULTS_HEADER_ROW) in rs.print_title_rows
     assert rs.row_dimensions[C.RESULTS_HEADER_ROW].height >= 28  # two lines of header fit: no overlap with row 17
 
@@ -46,7 +48,7 @@ def test_result_charts_sit_above_the_table_and_right_of_the_summary(tmp_path):
         row, col = _anchor_rows_cols(chart)
         assert col >= 5 and row >= 2  # right of the summary's labels, values and units (A..C, spill into D)
         assert row + chart.height / 0.53 <= C.RESULTS_HEADER_ROW  # ends above the table header
-        assert col <= 13  # starts inside the print area (A..M)
+        assert col <= 13  # starts inside the print area (A..Q), left of the board totals (N3:P6)
 
 
 def test_charts_name_the_price_unit_and_draw_temperatures_at_the_hour_end(tmp_path):

@@ -210,6 +210,7 @@ def cmd_push(args):
         raise InputError("give a workbook or --levels (one of them)", where="push")
     check_link_options(args.timeout, args.retries)
     now = dt.datetime.now()
+    settings = None  # the workbook's board actuation (board_output, min_on_min, min_off_min)
     if args.levels is not None:
         levels, hours, label = _levels_arg(args.levels), [], "--levels"
         if args.from_hour is None and args.hours is None and len(levels) > 48:
@@ -220,8 +221,12 @@ def cmd_push(args):
     else:
         from ..workbook import _store
 
+        from ..sheetio import read_settings
+
         label = str(args.workbook)
-        levels, hours = _stored_levels(_store(args.workbook), label, args.levels_name)
+        store = _store(args.workbook)
+        levels, hours = _stored_levels(store, label, args.levels_name)
+        settings = read_settings(store)[0]
     first, count, note = _window(levels, hours, args, label, now)
     start = _start_hour(hours, first, args)
     if start is not None and args.start_hour is None:
@@ -243,21 +248,39 @@ def cmd_push(args):
         if hours and isinstance(hours[first], dt.datetime):
             part += f" = {hours[first]:%Y-%m-%d %H:%M} on"
     emit([f"pushed {count} h from {start:02d}:00 ({label}{part}) to {args.port}; read back and verified",
-          _delivered_line(window, st)])
+          _delivered_line(window, st, settings)])
     _print_status(st, "  ")
+    if settings is not None and st.output_mode in ("relay", "pwm") and st.output_mode != settings.board_output:
+        print(f"alm-sheet: warning: the board's output is {st.output_mode} but the workbook's board_output says "
+              f"{settings.board_output}: its Results account {settings.board_output}; set the board with "
+              f"'{_actuation_command(settings)}' (or the workbook's board_output to {st.output_mode})",
+              file=sys.stderr)
     if note:
         print(f"alm-sheet: note: {note}", file=sys.stderr)
     return 0
 
 
-def _delivered_line(levels, st):
-    """What the board will run of the plan: n * 3 min per hour, less its minimum on/off times."""
+def _actuation_command(settings):
+    return (f"alm-sheet board actuation {settings.board_output} --min-on {int(settings.min_on_min)} "
+            f"--min-off {int(settings.min_off_min)}")
+
+
+def _delivered_line(levels, st, settings=None):
+    """What the board will run of the plan: n * 3 min per hour, less its minimum on/off times (the
+    workbook's ``settings``; None: the board's factory 3/5 min). The board's STATUS says its output
+    mode but not its minimum times, so those are the workbook's and the line says so."""
     from ..board.actuation import compressor_seconds
 
     planned = sum(levels) * 180
-    runs = int(compressor_seconds(levels, mode=st.output_mode).sum())
+    if settings is None:
+        min_on, min_off, whose = 3, 5, "the board's factory settings"
+    else:
+        min_on, min_off = int(settings.min_on_min), int(settings.min_off_min)
+        whose = "the workbook's: set the board the same with 'alm-sheet board actuation'"
+    runs = int(compressor_seconds(levels, min_on, min_off, mode=st.output_mode).sum())
+    times = "" if st.output_mode == "pwm" else f"; compressor minimum on {min_on} / off {min_off} min, {whose}"
     return (f"  the board runs {runs / 3600:.2f} h of full power of the {planned / 3600:.2f} h planned "
-            f"({st.output_mode} output, default compressor minimum on 3 / off 5 min)")
+            f"({st.output_mode} output{times})")
 
 
 def cmd_status(args):

@@ -7,7 +7,7 @@ One row per hour (``steps``), keyed by the hour start in UTC. Used:
   state the hour was planned from); NULL when no reading was usable (``room_temp_source`` then
   says the prediction was used) — such hours are gaps, never filled with the prediction;
 * ``t_out_f``: the outdoor temperature of the hour, °F;
-* ``power_est_kw``: the power of the level the board ran that hour (``power_basis`` 'level sent'
+* ``power_est_kw``: the power the board delivered for the level it ran that hour (``power_basis`` 'level sent'
   or 'board on its last plan'). Hours whose power is only the thermostat model's estimate
   ('thermostat ...') are left out: fitting the model to its own guess would prove nothing.
 

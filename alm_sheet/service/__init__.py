@@ -28,8 +28,9 @@ level it ran (``energy_board_kwh``: the level acknowledged, else its last plan's
 included, :mod:`alm_sheet.actuation`) / 1000; in its fail-safe the thermostat's estimate. An hour
 the service was not running at all (a ``missed`` row) has no cost and no discomfort (NULL:
 unknown, not 0); "so far" totals cover the hours run and say how many were missed. The
-room-temperature estimate and the discomfort use ``power_est_kw``: the level sent, else the
-level the board is assumed to run (last plan, within its link timeout), else the thermostat.
+room-temperature estimate and the discomfort use the same power, ``power_est_kw``: what the board
+delivers for the level sent, else for the level it is assumed to run (last plan, within its link
+timeout), else the thermostat.
 
 Clocks: :class:`RealClock` (wall clock; sleeps to the next hour boundary) and
 :class:`SimClock` (starts at a given hour; jumps, or sleeps 1/``speed`` of the time).

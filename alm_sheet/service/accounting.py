@@ -70,9 +70,12 @@ def board_levels_before(log: RunLog, hour: dt.datetime, n_hours: int = BOARD_HIS
 
 def board_power_kw(settings: Settings, level: int, before=(), output_mode: Optional[str] = None) -> float:
     """Average power (kW) the board delivers in an hour at ``level`` after the levels ``before``
-    (min on/off times included, :func:`alm_sheet.actuation.delivered_power_kw`); ``output_mode``:
-    the board's ("relay"/"pwm", from its STATUS), None: relay."""
-    board = actuation.board_settings(output_mode if output_mode in ("relay", "pwm") else actuation.DEFAULT_MODE)
+    (min on/off times included, :func:`alm_sheet.actuation.delivered_power_kw`) with the settings'
+    minimum on/off times; ``output_mode``: the board's ("relay"/"pwm", from its STATUS), None: the
+    settings' ``board_output``."""
+    board = settings.board
+    if output_mode in ("relay", "pwm"):
+        board["mode"] = output_mode  # what the board runs, whatever the workbook says
     return float(actuation.delivered_power_kw(list(before) + [int(level)], settings.p_max_kw, **board)[-1])
 
 
@@ -95,18 +98,22 @@ def _state(cfg: RunConfig, log: RunLog):
             float(last["discomfort_so_far_f_h"] or 0.0), last)
 
 
-def _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events, model=None):
+def _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events, model=None, board_kw=None):
     """(power estimate kW, basis, temp at end); ``model`` (ThermalModel) predicts the room, default
-    the settings' ε and γ."""
+    the settings' ε and γ. ``board_kw``: the average power the board delivers for the level it runs
+    (:func:`board_energy_kwh`, min on/off times included), the estimate while it runs a level;
+    None: the level's level/20·Pmax."""
     s = cfg.settings
     gain = cfg.heat_gain_f([hour])
     gain = None if gain is None else float(gain[0])
     if level_sent is not None:
-        p, basis = float(level_to_power_kw(level_sent, s.p_max_kw)), "level sent"
+        p = float(level_to_power_kw(level_sent, s.p_max_kw)) if board_kw is None else float(board_kw)
+        basis = "level sent"
     else:
         lvl = assumed_level(last_acked, hour)
         if lvl is not None:
-            p, basis = float(level_to_power_kw(lvl, s.p_max_kw)), f"{_LAST_PLAN}{lvl})"
+            p = float(level_to_power_kw(lvl, s.p_max_kw)) if board_kw is None else float(board_kw)
+            basis = f"{_LAST_PLAN}{lvl})"
         else:
             p, basis = _thermostat_power(s, temp0, t_out, model, gain), "thermostat (board in its fail-safe)"
     if model is None:

@@ -113,9 +113,17 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
         else:
             failure = StepFailure(4, "no plan to push: the solver failed and there is no earlier plan")
     level_sent = int(status.level) if status is not None else None
-    # 6. accounting
+    # 6. accounting: what the board delivers for the level it runs (sent, else its last plan's;
+    # min on/off times included) is the power the room estimate and the cost count, not level·Pmax/20
+    # (power_sent_kw, logged beside it). In its fail-safe the AC runs its thermostat (estimated).
+    board_output = getattr(status, "output_mode", None)
+    if board_output in ("relay", "pwm") and board_output != s.board_output:
+        events.append(("board", f"the board's output is {board_output}, the settings say {s.board_output} "
+                                f"(board_output): accounting what the board runs; set it with "
+                                f"'alm-sheet board actuation'"))
+    energy_board = board_energy_kwh(cfg, log, hour, level_sent, last_acked, board_output)
     t_out = float(window.t_out[0])
-    p_est, basis, temp_end = _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events, model)
+    p_est, basis, temp_end = _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events, model, energy_board)
     keep = plan_made != hour
     kept_prices = previous_plan["window_prices"][int((hour - plan_made) / HOUR):] if keep else None
     if window.price is not None:
@@ -127,11 +135,7 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
     if price_failed and price_source:
         price_source += " (cached)"
     power_sent = float(level_to_power_kw(level_sent, s.p_max_kw)) if level_sent is not None else None
-    energy_board = board_energy_kwh(cfg, log, hour, level_sent, last_acked, getattr(status, "output_mode", None))
-    # The cost counts the energy the board delivers for the level it ran (sent, else its last
-    # plan; min on/off times included), not level·Pmax/20 (power_sent_kw, logged beside it). In
-    # its fail-safe the AC ran its thermostat (p_est), not nothing.
-    power_cost = energy_board if energy_board is not None else p_est  # kWh in one hour = kW
+    power_cost = p_est  # the board's energy for its level (kWh in one hour = kW), else the thermostat's
     cost_hour = float(hourly_cost(price_used, power_cost)) if price_used is not None else None
     settled = rt.get(hour)
     disc = float(discomfort_f_h(temp_end, s.comfort_min_f, s.comfort_max_f))
@@ -188,7 +192,9 @@ def missed_row(cfg: RunConfig, log: RunLog, hour: dt.datetime, adapter=None) -> 
     last_acked = log.last_acked_row()
     t_out = cfg.outdoor.at(hour)
     model = adapter.model if adapter is not None else None
-    p_est, basis, temp_end = _estimate(cfg, hour, temp0, t_out, None, last_acked, [], model)
+    # On its last plan the board delivered this (an estimate, like power_est_kw); its cost is unknown.
+    energy_board = board_energy_kwh(cfg, log, hour, None, last_acked)
+    p_est, basis, temp_end = _estimate(cfg, hour, temp0, t_out, None, last_acked, [], model, energy_board)
     da = log.prices("DA")
     rt = log.prices("RT")
     message = f"the service was not running at this hour; estimate: {basis}"
@@ -201,8 +207,7 @@ def missed_row(cfg: RunConfig, log: RunLog, hour: dt.datetime, adapter=None) -> 
         "board_ack": "not run", "cost_hour_usd": None, "cost_so_far_usd": cost0, "discomfort_hour_f_h": None,
         "discomfort_so_far_f_h": disc0, "events": f"missed: {message} (cost and discomfort unknown)",
         "room_temp_predicted_f": temp0, "room_temp_source": "model",
-        # On its last plan the board delivered this (an estimate, like power_est_kw); its cost is unknown.
-        "energy_board_kwh": board_energy_kwh(cfg, log, hour, None, last_acked),
+        "energy_board_kwh": energy_board,
     }
     return StepOutcome(row, [("missed", message)])
 
