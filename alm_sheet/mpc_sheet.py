@@ -73,7 +73,8 @@ COLUMNS = (
     ("mpc_discomfort_board_hour", "Board discomfort (°F·h)", "S", "0.000"),
 )
 COLUMN_BY_NAME = {c[0]: c for c in COLUMNS}
-PRINT_LAST_LETTER = "O"  # the MPC's own table; the board's columns and the snapshots stay off the page
+PRINT_LAST_LETTER = "O"  # the MPC's own table; the snapshots stay off the page
+PRINT_LAST_LETTER_BOARD = "S"  # ... and what the board runs of it (P..S), when the sheet has it
 # Totals of the board's actuation above its columns (label P, value Q, unit R), right of the chart.
 BOARD_SUMMARY_LETTERS = ("P", "Q", "R")
 BOARD_SUMMARY = (
@@ -281,16 +282,18 @@ def write_mpc_sheets(store, result: MpcResult, solved_at: str):
         write_adaptation_sheet(wb, result.adapt_log, ADAPT_SHEET, kpis)
     elif ADAPT_SHEET in wb.sheetnames:
         del wb[ADAPT_SHEET]  # a re-run without --adapt must not leave an old run's checks
-    _print_layout(wb, result.n_hours, plans_last_row, plans_cols)
+    _print_layout(wb, result.n_hours, plans_last_row, plans_cols, board=result.energy_board_hour is not None)
 
 
-def _print_layout(wb, n, plans_last_row, plans_cols):
-    """MPC: the hourly table (A..O) one landscape page wide, the plan snapshots right of it left out;
-    MPC plans: table and chart on one page wide; Inputs and Hourly as optimize sets them."""
+def _print_layout(wb, n, plans_last_row, plans_cols, board=False):
+    """MPC: the hourly table (A..O, and the board's columns P..S when ``board``) one landscape page
+    wide, the plan snapshots right of it left out; MPC plans: table and chart on one page wide;
+    Inputs and Hourly as optimize sets them."""
     from .printing import fit_to_page_width
     from .workbook import input_print_layout
 
-    fit_to_page_width(wb[MPC_SHEET], PRINT_LAST_LETTER, FIRST_ROW + n - 1, title_rows=f"{HEADER_ROW}:{HEADER_ROW}")
+    last = PRINT_LAST_LETTER_BOARD if board else PRINT_LAST_LETTER
+    fit_to_page_width(wb[MPC_SHEET], last, FIRST_ROW + n - 1, title_rows=f"{HEADER_ROW}:{HEADER_ROW}")
     # The chart is 18 cm wide from two columns right of the table: about eleven default columns.
     fit_to_page_width(wb[PLANS_SHEET], col_letter(plans_cols + 12), max(plans_last_row, 20))
     input_print_layout(wb, n)

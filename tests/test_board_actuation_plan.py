@@ -134,6 +134,10 @@ def test_mpc_sheet_shows_the_boards_actuation_of_its_levels(hot_small_unit, run_
     assert _named(wb, "mpc_energy_board_kwh") == pytest.approx(sum(energy))
     assert _named(wb, "mpc_energy_board_kwh") != pytest.approx(sum(levels) * 5.0 / 20)
     assert _named(wb, "mpc_plan_power_kw")  # the snapshots moved right, still named
+    # the MPC's table and what the board runs of it print one page wide; the snapshots do not
+    ws = wb["MPC"]
+    assert ws.print_area.replace("$", "").endswith(":S30"), ws.print_area
+    assert ws.sheet_properties.pageSetUpPr.fitToPage and ws.page_setup.fitToWidth == 1
 
 
 def test_run_accounts_what_the_board_delivers_for_the_levels_sent(tmp_path):
