@@ -173,8 +173,9 @@ def test_run_accounts_what_the_board_delivers_for_the_levels_sent(tmp_path):
     json.dumps(rows[0]["energy_board_kwh"])  # a plain number in the log
 
 
-def _run_sim(tmp_path, steps=3, settings=None, t_out="95", start="2023-08-15T11:00"):
-    """`alm-sheet run` for ``steps`` simulated hours on the virtual board; returns (rows, settings)."""
+def _run_sim(tmp_path, steps=3, settings=None, t_out="95", start="2023-08-15T11:00", board_output=None):
+    """`alm-sheet run` for ``steps`` simulated hours on the virtual board (set to ``board_output``
+    first when given); returns (rows, settings, cost summary)."""
     import sys
 
     sys.path.insert(0, str(ROOT / "tests" / "fixtures" / "model"))
@@ -189,6 +190,8 @@ def _run_sim(tmp_path, steps=3, settings=None, t_out="95", start="2023-08-15T11:
         shutil.copy(ROOT / "tests" / "fixtures" / "model" / "old_format_hot.xlsx", settings)
     prices = make_golden_run.prices_file(tmp_path / "prices.csv")
     with VirtualBoard(code=4321) as vb:
+        if board_output is not None:
+            assert main(["board", "actuation", board_output, "--port", vb.port, "--code", "4321"]) == 0
         code = main(["run", "--settings", str(settings), "--prices", str(prices), "--location",
                      "HB_HOUSTON", "--port", vb.port, "--code", "4321", "--clock", "sim", "--log",
                      str(tmp_path / "r.sqlite"), "--backoff", "0", "--start", start, "--steps", str(steps),
@@ -382,3 +385,20 @@ def test_push_says_what_the_board_runs_with_the_workbooks_settings_and_warns_whe
         assert ("the board runs 0.00 h of full power of the 1.80 h planned (relay output; compressor minimum on "
                 "10 / off 5 min, the workbook's: set the board the same with 'alm-sheet board actuation')") in out
         assert "warning" not in err
+
+
+def test_run_accounts_the_output_the_board_reports_and_says_when_the_settings_differ(tmp_path):
+    """A board set to pwm (its STATUS says so) under a workbook that says relay: the run counts
+    what the board runs, level/20 of Pmax exactly, and logs a board event each hour."""
+    import sqlite3
+
+    rows, settings, _ = _run_sim(tmp_path, steps=2, board_output="pwm")
+    assert settings.board_output == "relay"
+    for r in rows:
+        assert r["energy_board_kwh"] == pytest.approx(r["power_sent_kw"]) and r["power_sent_kw"] > 0
+        assert r["cost_hour_usd"] == pytest.approx(r["price_used_per_mwh"] * r["power_sent_kw"] / 1000)
+        assert ("board: the board's output is pwm but the settings' board_output says relay: accounting the "
+                "board's; make them agree ('alm-sheet board actuation relay', or board_output pwm)") in r["events"]
+    with sqlite3.connect(tmp_path / "r.sqlite") as conn:
+        kinds = [k for k, in conn.execute("SELECT kind FROM events WHERE message LIKE 'the board''s output is pwm%'")]
+    assert kinds == ["board", "board"]

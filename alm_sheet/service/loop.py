@@ -118,9 +118,9 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
     # (power_sent_kw, logged beside it). In its fail-safe the AC runs its thermostat (estimated).
     board_output = getattr(status, "output_mode", None)
     if board_output in ("relay", "pwm") and board_output != s.board_output:
-        events.append(("board", f"the board's output is {board_output}, the settings say {s.board_output} "
-                                f"(board_output): accounting what the board runs; set it with "
-                                f"'alm-sheet board actuation'"))
+        events.append(("board", f"the board's output is {board_output} but the settings' board_output says "
+                                f"{s.board_output}: accounting the board's; make them agree ('alm-sheet board "
+                                f"actuation {s.board_output}', or board_output {board_output})"))
     energy_board = board_energy_kwh(cfg, log, hour, level_sent, last_acked, board_output)
     t_out = float(window.t_out[0])
     p_est, basis, temp_end = _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events, model, energy_board)
