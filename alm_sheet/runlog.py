@@ -40,7 +40,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import AlmSheetError, InputError
-from .settings import Settings
+from .settings import DEFAULTED_FIELDS, Settings
 
 UTC = dt.timezone.utc
 SCHEMA_VERSION = "1"
@@ -63,8 +63,9 @@ STEP_COLUMNS = (
     ("objective_usd", "REAL", "Window optimum ($)", "0.0000"),
     ("level_planned", "INTEGER", "Level planned (0–20)", "0"),
     ("level_sent", "INTEGER", "Level sent and acknowledged", "0"),
-    ("power_sent_kw", "REAL", "Power of the level sent (kW)", "0.00"),
-    ("power_est_kw", "REAL", "Power estimate (kW)", "0.00"),
+    ("power_sent_kw", "REAL", "Power of the level sent (kW, level/20·Pmax)", "0.00"),
+    ("power_est_kw", "REAL", "Power run, estimate (kW: the board's delivery for its level, else the thermostat)",
+     "0.00"),
     ("power_basis", "TEXT", "Power estimate from", "@"),
     ("board_ack", "TEXT", "Board", "@"),
     ("board_level", "INTEGER", "Board level (status)", "0"),
@@ -98,9 +99,10 @@ ADDED_COLUMNS = ("room_temp_measured_f", "room_temp_predicted_f", "room_temp_sou
 ADAPT_TABLE_COLUMNS = ("hour_utc", "accepted", "reason", "epsilon", "gamma_f_per_kw", "outdoor_coupling",
                        "heat_gain_f", "cand_epsilon", "cand_gamma_f_per_kw", "cand_outdoor_coupling",
                        "cand_heat_gain_f", "rmse_candidate_f", "rmse_current_f", "hours")
-# The power an hour's cost is counted with: the level the board acknowledged, else the estimate
-# of what it ran on its own (its last plan or the AC's thermostat) -- never $0 for a lost push.
-COST_POWER_SQL = "coalesce(power_sent_kw, power_est_kw)"
+# The power an hour's cost is counted with: the energy the board delivers for the level it ran
+# (the level acknowledged, else its last plan), else the estimate of what the AC's thermostat ran
+# -- never $0 for a lost push. A log written before energy_board_kwh existed: the level's power.
+COST_POWER_SQL = "coalesce(energy_board_kwh, power_sent_kw, power_est_kw)"
 STEP_NAMES = tuple(c[0] for c in STEP_COLUMNS)
 JSON_COLUMNS = ("plan_levels", "plan_power_kw", "window_prices", "window_forecast")
 
@@ -376,10 +378,10 @@ def _unlock(lock):
 
 def settings_json(settings: Settings) -> str:
     values = dataclasses.asdict(settings)
-    # β and g at the paper's values are left out: a log begun before they existed resumes
-    # without a "settings changed" event.
+    # β and g at the paper's values and the board's factory actuation are left out: a log begun
+    # before they existed resumes without a "settings changed" event.
     for f in dataclasses.fields(settings):
-        if f.name in ("outdoor_coupling", "heat_gain_f") and values[f.name] == f.default:
+        if f.name in DEFAULTED_FIELDS and values[f.name] == f.default:
             del values[f.name]
     return json.dumps(values, sort_keys=True)
 
@@ -406,8 +408,8 @@ def headline_text(summary: dict, console: bool = False, previous: Optional[dict]
     - **cost settled + estimated**: settled at RT once the RT price is known, the hours not
       settled yet at the price used (the best estimate of the bill; it can go down when an
       hour settles lower than estimated);
-    - **cost at the price used**: Σ price used × power (``cost_so_far_usd``, the Run sheet's
-      column; it never goes down while the AC runs at non-negative prices).
+    - **cost at the price used**: Σ price used × energy the board delivers (``cost_so_far_usd``,
+      the Run sheet's column; it never goes down while the AC runs at non-negative prices).
 
     ``console=False`` (run-report's "In short"), e.g. 'cost settled + estimated $20.8412 over 24
     hours run: $19.9012 settled at RT (23 h) + $0.9400 estimated at the price used (1 h not
@@ -480,7 +482,10 @@ def mpc_result_from_log(log: RunLog):
     rt_raw = col("rt_settled_per_mwh")
     rt = np.where(np.isnan(rt_raw), used, rt_raw)
     t_out = col("t_out_f", float(np.nanmean(col("t_out_f"))) if any(r["t_out_f"] is not None for r in rows) else 85.0)
+    # What the AC ran: the board's delivery for its level (min on/off included), else the
+    # thermostat's estimate; the level column shows the level the board ran, not that power's.
     power = col("power_est_kw", 0.0)
+    levels_run = np.array([_level_run(r, settings.p_max_kw, p) for r, p in zip(rows, power)], dtype=int)
     # The room at each hour's end: measured where the next hour started from a measurement,
     # else the model's prediction (the MPC sheet's room column and its discomfort).
     temp = np.where(np.isnan(measured_end_f(rows)), col("temp_end_f", settings.t_initial_f), measured_end_f(rows))
@@ -525,7 +530,7 @@ def mpc_result_from_log(log: RunLog):
         snapshot_price=snap_price, snapshot_forecast=snap_fc, power_da_plan_kw=p_da, temp_da_plan_f=temp_da,
         power_perfect_kw=p_hind, temp_perfect_f=temp_hind, power_inelastic_kw=p_in, temp_inelastic_f=temp_in,
         day=day, settings=settings, options=options, solver=meta.get("solver", "highs"), heat_gain_f=gain,
-        forecast_name="the service's own (the Run sheet's outdoor temperatures)",
+        forecast_name="the service's own (the Run sheet's outdoor temperatures)", levels_run=levels_run,
         notes=([f"{int(np.isnan(rt_raw).sum())} hour(s) not settled at RT yet: priced at the price used"]
                if np.isnan(rt_raw).any() else [])
         + ([f"{int(np.isfinite(measured_end_f(rows)).sum())} of {n} hour(s) end at a measured room temperature: "
@@ -537,6 +542,20 @@ def mpc_result_from_log(log: RunLog):
             "was assumed to run (its last plan or the thermostat), an estimate; the Run sheet leaves their cost "
             "empty (unknown)"] if missed else []),
     )
+
+
+def _level_run(row, p_max_kw, power_kw) -> int:
+    """The level the board ran in a logged hour: the one sent, else its last plan's (from
+    ``power_basis``), else (the thermostat) the level nearest the estimated power."""
+    from .levels import power_to_level
+
+    if row.get("level_sent") is not None:
+        return int(row["level_sent"])
+    basis = row.get("power_basis") or ""
+    prefix = "board on its last plan (level "
+    if basis.startswith(prefix):
+        return int(basis[len(prefix):].rstrip(")"))
+    return int(power_to_level(np.array([power_kw]), p_max_kw)[0])
 
 
 def measured_end_f(rows) -> np.ndarray:
@@ -615,8 +634,8 @@ def write_report(log_path, target, now=None):
         ("Hours missed (service not running; cost and discomfort unknown)", missed, "h"),
         ("Hours with the plan acknowledged by the board", len(acked), "h"),
         ("Events (failures and notices)", len(events), ""),
-        ("Cost at the price used, hours run (Σ price used × power of the level sent, else of the estimate)", cost,
-         "$"),
+        ("Cost at the price used, hours run (Σ price used × energy the board delivers for its level, else the "
+         "thermostat's estimate)", cost, "$"),
         ("Cost settled + estimated, hours run (settled at RT + estimate at the price used)",
          costs["settled"] + costs["estimate"], "$"),
         ("Cost at settled RT prices, hours settled", costs["settled"], "$"),
