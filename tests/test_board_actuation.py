@@ -112,3 +112,46 @@ def test_room_sensor_reported_and_hand_back_when_too_warm(run_cli):
             st = board.status()
         assert st.default_reason == "room-too-warm" and st.room_temp_f > 84
     assert 0.0 in room.fractions  # level 0: the board held the compressor off
+
+
+def test_status_reports_the_minimum_times_and_hand_back_limit_set_and_keeps_them_over_a_reset(tmp_path, run_cli):
+    """`board actuation relay --min-on 7 --min-off 9` then `board status` shows 7/9 (STATUS bytes
+    30..33 since firmware 2.1), and so does the board after a power cycle with the same EEPROM."""
+    from alm_sheet.board import BoardClient
+    from alm_sheet.board.protocol import adc_to_f, f_to_adc
+    from alm_sheet.board.sim import VirtualBoard
+
+    eeprom = tmp_path / "board.eeprom"
+    with VirtualBoard(code=4321, eeprom=eeprom) as vb:
+        code, out, err = run_cli("board", "status", "--port", vb.port)
+        assert code == 0, err
+        assert "actuation: relay, compressor minimum on 3 min, off 5 min; room hand-back off" in out
+        code, out, err = run_cli("board", "actuation", "relay", "--min-on", "7", "--min-off", "9",
+                                 "--hand-back-f", "84", "--port", vb.port, "--code", 4321)
+        assert code == 0, err
+        limit_f = adc_to_f(f_to_adc(84))  # one ADC count is 0.88 °F: the board keeps the nearest count
+        assert f"board on {vb.port}: output relay, compressor minimum on 7 min, off 9 min, room hand-back above " \
+               f"{limit_f:.1f} °F" in out
+        code, out, err = run_cli("board", "status", "--port", vb.port)
+        assert code == 0, err
+        assert (f"actuation: relay, compressor minimum on 7 min, off 9 min; room hand-back above {limit_f:.1f} °F"
+                in out)
+    with VirtualBoard(eeprom=eeprom) as vb:  # power cycle: the settings come from the EEPROM
+        with BoardClient(vb.port) as board:
+            st = board.status()
+        assert (st.firmware, st.output_mode, st.min_on_min, st.min_off_min) == ("2.1", "relay", 7, 9)
+        assert st.hand_back_adc == f_to_adc(84) and st.hand_back_f == pytest.approx(limit_f, abs=0.05)
+        code, out, err = run_cli("board", "status", "--port", vb.port)
+        assert "compressor minimum on 7 min, off 9 min" in out
+
+
+def test_a_30_byte_status_of_firmware_2_0_parses_without_the_settings():
+    """Firmware 2.0 answered 30 bytes: the client still reads it; the minimum times are unknown."""
+    from alm_sheet.board.protocol import Status
+
+    old = bytes([2, 2, 0]) + bytes(27)
+    st = Status.from_payload(old)
+    assert st.min_on_min is None and st.min_off_min is None and st.hand_back_adc is None
+    assert "actuation: relay (minimum times not reported by firmware 2.0)" in st.lines()
+    with pytest.raises(ValueError, match="29 bytes"):
+        Status.from_payload(old[:29])

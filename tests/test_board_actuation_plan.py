@@ -173,9 +173,11 @@ def test_run_accounts_what_the_board_delivers_for_the_levels_sent(tmp_path):
     json.dumps(rows[0]["energy_board_kwh"])  # a plain number in the log
 
 
-def _run_sim(tmp_path, steps=3, settings=None, t_out="95", start="2023-08-15T11:00", board_output=None):
+def _run_sim(tmp_path, steps=3, settings=None, t_out="95", start="2023-08-15T11:00", board_output=None,
+             actuation=()):
     """`alm-sheet run` for ``steps`` simulated hours on the virtual board (set to ``board_output``
-    first when given); returns (rows, settings, cost summary)."""
+    first when given, with the `board actuation` options ``actuation``, e.g. ("--min-on", 7));
+    returns (rows, settings, cost summary)."""
     import sys
 
     sys.path.insert(0, str(ROOT / "tests" / "fixtures" / "model"))
@@ -191,7 +193,8 @@ def _run_sim(tmp_path, steps=3, settings=None, t_out="95", start="2023-08-15T11:
     prices = make_golden_run.prices_file(tmp_path / "prices.csv")
     with VirtualBoard(code=4321) as vb:
         if board_output is not None:
-            assert main(["board", "actuation", board_output, "--port", vb.port, "--code", "4321"]) == 0
+            assert main(["board", "actuation", board_output, *map(str, actuation), "--port", vb.port,
+                         "--code", "4321"]) == 0
         code = main(["run", "--settings", str(settings), "--prices", str(prices), "--location",
                      "HB_HOUSTON", "--port", vb.port, "--code", "4321", "--clock", "sim", "--log",
                      str(tmp_path / "r.sqlite"), "--backoff", "0", "--start", start, "--steps", str(steps),
@@ -348,7 +351,8 @@ def test_run_counts_nothing_for_a_level_shorter_than_the_minimum_run(tmp_path):
     write_template(book, hours=list(range(24)), prices=[30.0] * 24, t_out=[90.0] * 24,
                    settings_overrides={"p_max_kw": 200.0, "t_initial_f": 75.0, "min_on_min": 5, "min_off_min": 5,
                                        "location": "HB_HOUSTON"})
-    rows, settings, summary = _run_sim(tmp_path, steps=3, settings=book, t_out="90", start="2023-08-15T01:00")
+    rows, settings, summary = _run_sim(tmp_path, steps=3, settings=book, t_out="90", start="2023-08-15T01:00",
+                                       board_output="relay", actuation=("--min-on", 5, "--min-off", 5))
     assert (settings.min_on_min, settings.min_off_min) == (5, 5)
     assert rows[0]["level_sent"] == 1 and rows[0]["power_sent_kw"] == pytest.approx(10.0)
     ones = [r for r in rows if r["level_sent"] == 1]
@@ -361,11 +365,11 @@ def test_run_counts_nothing_for_a_level_shorter_than_the_minimum_run(tmp_path):
     assert summary["price_used"] < sum(r["price_used_per_mwh"] * r["power_sent_kw"] / 1000 for r in rows)
 
 
-def test_push_says_what_the_board_runs_with_the_workbooks_settings_and_warns_when_the_board_differs(
+def test_push_says_what_the_board_runs_with_its_own_settings_and_warns_when_the_workbook_differs(
         tmp_path, run_cli):
-    """push does not send the board's actuation (SET_ACTUATION also sets the hand-back limit, which
-    the workbook does not hold); it accounts the workbook's minimum times and warns when the
-    board's output mode (in its STATUS) is not the workbook's board_output."""
+    """push does not send the board's actuation (relay vs 0-10 V is wiring, and the workbook holds no
+    hand-back limit); it accounts the board's own settings from its STATUS and warns when the
+    board's output mode or minimum times are not the workbook's."""
     from alm_sheet.board.sim import VirtualBoard
 
     book = _book(tmp_path, min_on_min=10)
@@ -375,16 +379,53 @@ def test_push_says_what_the_board_runs_with_the_workbooks_settings_and_warns_whe
         code, out, err = run_cli("push", book, "--port", vb.port, "--code", "4321", "--start-hour", 0)
         assert code == 0, err
         assert "the board runs 1.80 h of full power of the 1.80 h planned (pwm output)" in out
-        assert ("alm-sheet: warning: the board's output is pwm but the workbook's board_output says relay: its "
-                "Results account relay; set the board with 'alm-sheet board actuation relay --min-on 10 "
-                "--min-off 5' (or the workbook's board_output to pwm)") in err
+        assert ("alm-sheet: warning: the board runs pwm but the workbook's Inputs (board_output, min_on_min, "
+                "min_off_min) say relay, minimum on 10 / off 5 min: its Results account the workbook's; set the "
+                f"board with 'alm-sheet board actuation relay --min-on 10 --min-off 5 --port {vb.port}' (or the "
+                "workbook's Inputs to the board's: board_output pwm)") in err
         assert run_cli("board", "actuation", "relay", "--min-on", "10", "--min-off", "5", "--port", vb.port,
                        "--code", "4321")[0] == 0
         code, out, err = run_cli("push", book, "--port", vb.port, "--code", "4321", "--start-hour", 0)
         assert code == 0, err
         assert ("the board runs 0.00 h of full power of the 1.80 h planned (relay output; compressor minimum on "
-                "10 / off 5 min, the workbook's: set the board the same with 'alm-sheet board actuation')") in out
+                "10 / off 5 min, the board's)") in out
         assert "warning" not in err
+
+
+def test_push_against_a_board_set_to_7_9_warns_naming_both_and_accounts_the_boards(tmp_path, run_cli):
+    """A workbook at the factory 3/5 min plans level 2 (6 min of compressor) every hour of a 40 kW
+    unit; the board was set to 7/9 min with a hand-back limit. push names both settings and the
+    exact command that sets the board to the workbook's, keeping its hand-back limit, and says the
+    board runs 0 h of the 1.20 h planned (a 6-min run is shorter than its 7-min minimum)."""
+    from alm_sheet.board.protocol import adc_to_f, f_to_adc
+    from alm_sheet.board.sim import VirtualBoard
+
+    book = _book(tmp_path, p_max_kw=40.0)
+    assert run_cli("optimize", book)[0] == 0
+    levels = [int(v) for v in _named(openpyxl.load_workbook(book), "level_elastic")]
+    assert set(levels) == {2}
+    assert compressor_seconds(levels, 3, 5).sum() == 12 * 360  # what the workbook's 3/5 would run
+    limit_f = adc_to_f(f_to_adc(86.0))
+    with VirtualBoard(code=4321) as vb:
+        assert run_cli("board", "actuation", "relay", "--min-on", 7, "--min-off", 9, "--hand-back-f", 86,
+                       "--port", vb.port, "--code", "4321")[0] == 0
+        code, out, err = run_cli("push", book, "--port", vb.port, "--code", "4321", "--start-hour", 0)
+        assert code == 0, err
+        assert ("the board runs 0.00 h of full power of the 1.20 h planned (relay output; compressor minimum on "
+                "7 / off 9 min, the board's)") in out
+        assert ("alm-sheet: warning: the board runs relay, minimum on 7 / off 9 min but the workbook's Inputs "
+                "(board_output, min_on_min, min_off_min) say relay, minimum on 3 / off 5 min: its Results account "
+                "the workbook's; set the board with 'alm-sheet board actuation relay --min-on 3 --min-off 5 "
+                f"--hand-back-f {limit_f:.1f} --port {vb.port}' (or the workbook's Inputs to the board's: "
+                "min_on_min 7, min_off_min 9)") in err
+        # the warned command, run as printed, keeps the limit and ends the warning
+        command = err.split("set the board with '")[1].split("'")[0].split()[1:]
+        assert run_cli(*command, "--code", "4321")[0] == 0
+        code, out, err = run_cli("board", "status", "--port", vb.port)
+        assert f"minimum on 3 min, off 5 min; room hand-back above {limit_f:.1f} °F" in out
+        code, out, err = run_cli("push", book, "--port", vb.port, "--code", "4321", "--start-hour", 0)
+        assert code == 0 and "warning" not in err
+        assert "the board runs 1.20 h of full power of the 1.20 h planned" in out
 
 
 def test_run_accounts_the_output_the_board_reports_and_says_when_the_settings_differ(tmp_path):
@@ -397,8 +438,28 @@ def test_run_accounts_the_output_the_board_reports_and_says_when_the_settings_di
     for r in rows:
         assert r["energy_board_kwh"] == pytest.approx(r["power_sent_kw"]) and r["power_sent_kw"] > 0
         assert r["cost_hour_usd"] == pytest.approx(r["price_used_per_mwh"] * r["power_sent_kw"] / 1000)
-        assert ("board: the board's output is pwm but the settings' board_output says relay: accounting the "
-                "board's; make them agree ('alm-sheet board actuation relay', or board_output pwm)") in r["events"]
+        assert ("board: the board runs pwm but the settings (board_output, min_on_min, min_off_min) say relay, "
+                "minimum on 3 / off 5 min: accounting the board's; make them agree ('alm-sheet board actuation "
+                "relay --min-on 3 --min-off 5', or the settings' board_output pwm)") in r["events"]
     with sqlite3.connect(tmp_path / "r.sqlite") as conn:
-        kinds = [k for k, in conn.execute("SELECT kind FROM events WHERE message LIKE 'the board''s output is pwm%'")]
+        kinds = [k for k, in conn.execute("SELECT kind FROM events WHERE message LIKE 'the board runs pwm%'")]
     assert kinds == ["board", "board"]
+
+
+def test_run_accounts_with_the_minimum_times_the_board_reports(tmp_path):
+    """The settings workbook says 3/5 min, the board was set to 7/9: the run's energy and cost
+    are the board's 7/9 replay of the levels sent (its first hour waits 9 min, not 5), and each
+    hour's board event names both settings."""
+    rows, settings, _ = _run_sim(tmp_path, steps=3, board_output="relay", actuation=("--min-on", 7, "--min-off", 9))
+    assert (settings.min_on_min, settings.min_off_min) == (3, 5)
+    sent = [r["level_sent"] for r in rows]
+    board = delivered_power_kw(sent, settings.p_max_kw, min_on_min=7, min_off_min=9)
+    workbook = delivered_power_kw(sent, settings.p_max_kw, min_on_min=3, min_off_min=5)
+    assert board[0] < workbook[0]  # 51 min of level ~19, not 55
+    assert [r["energy_board_kwh"] for r in rows] == pytest.approx(board.tolist())
+    for r, e in zip(rows, board):
+        assert r["cost_hour_usd"] == pytest.approx(r["price_used_per_mwh"] * e / 1000)
+        assert ("board: the board runs relay, minimum on 7 / off 9 min but the settings (board_output, "
+                "min_on_min, min_off_min) say relay, minimum on 3 / off 5 min: accounting the board's; make them "
+                "agree ('alm-sheet board actuation relay --min-on 3 --min-off 5', or the settings' min_on_min 7, "
+                "min_off_min 9)") in r["events"]

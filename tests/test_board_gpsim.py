@@ -493,3 +493,28 @@ def test_no_command_keeps_the_loop_from_clearing_the_watchdog(tmp_path, fast_wdt
     before, after = (P.Status.from_payload(got[i][2]) for i in (9, 10))
     assert (before.mode, before.default_reason, before.hour, before.index) == ("optimized", "none", 13, 1)
     assert after.default_reason == "power-on" and after.count == 48  # the deliberate reset, not the watchdog
+
+
+def test_status_reports_the_actuation_settings_set_and_keeps_them_over_a_reset_on_the_chip(tmp_path, cod):
+    """The PIC build's STATUS is 34 bytes: bytes 30, 31 the minimum on/off minutes and 32, 33 the
+    room hand-back limit (ADC counts) that SET_ACTUATION stored; the factory 3/5/off before, and
+    the same 7/9/limit after a reset (read from the EEPROM record)."""
+    limit = P.f_to_adc(88.0)
+    pc = Pc()
+    steps = [pc.plain(P.CMD_STATUS, cycles=300_000)]
+    steps += pc.auth(P.CMD_SET_ACTUATION, bytes([P.OUT_RELAY, 7, 9, limit >> 8, limit & 0xFF]))
+    steps += [pc.plain(P.CMD_STATUS, cycles=300_000)]
+    steps += [(RESET, int(0.5 * CYCLES_PER_S)), pc.plain(P.CMD_STATUS, cycles=300_000)]
+    _, tx = run_gpsim(tmp_path, cod, steps)
+    got = replies(tx)
+    ack = P.REPLY_ACK
+    assert [k for _, k, _ in got] == [P.CMD_STATUS | ack, P.CMD_CHALLENGE | ack, P.CMD_SET_ACTUATION | ack,
+                                      P.CMD_STATUS | ack, P.CMD_STATUS | ack]
+    payloads = [p for _, k, p in got if k == P.CMD_STATUS | ack]
+    assert [len(p) for p in payloads] == [P.STATUS_LEN] * 3 and P.STATUS_LEN == 34
+    factory, set_, after_reset = (P.Status.from_payload(p) for p in payloads)
+    assert (factory.min_on_min, factory.min_off_min, factory.hand_back_adc) == (3, 5, 0)
+    assert list(payloads[1][30:34]) == [7, 9, limit >> 8, limit & 0xFF]
+    assert (set_.output_mode, set_.min_on_min, set_.min_off_min, set_.hand_back_adc) == ("relay", 7, 9, limit)
+    assert after_reset.default_reason == "power-on"
+    assert (after_reset.min_on_min, after_reset.min_off_min, after_reset.hand_back_adc) == (7, 9, limit)

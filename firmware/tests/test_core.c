@@ -804,6 +804,35 @@ static void test_pwm_mode(void)
     CHECK(out_pwm == 4);
 }
 
+/* STATUS bytes 30..33 report what the board runs: min on/off minutes and the hand-back limit
+ * (ADC counts), the factory 3/5/off on an erased record, the set values after SET_ACTUATION,
+ * and the same after a reset (EEPROM). */
+static void test_status_reports_the_actuation_settings(void)
+{
+    reset_board();
+    status();
+    CHECK(tx[2] == STATUS_LEN && STATUS_LEN == 34u);
+    CHECK(ST(ST_MIN_ON_MIN) == BOARD_MIN_ON_MIN && ST(ST_MIN_OFF_MIN) == BOARD_MIN_OFF_MIN);
+    CHECK(ST(ST_ROOM_LIMIT) == 0 && ST(ST_ROOM_LIMIT + 1) == 0);
+    room_limit_in = 0x0123; /* 291 counts */
+    CHECK(set_act(OUT_RELAY, 7, 9) == (CMD_SET_ACTUATION | REPLY_ACK));
+    room_limit_in = 0;
+    status();
+    CHECK(ST(ST_MIN_ON_MIN) == 7 && ST(ST_MIN_OFF_MIN) == 9 && ST(ST_ROOM_LIMIT) == 0x01 &&
+          ST(ST_ROOM_LIMIT + 1) == 0x23 && !(ST(ST_ACT) & 4u));
+    board_init(); /* kept in EEPROM */
+    status();
+    CHECK(ST(ST_MIN_ON_MIN) == 7 && ST(ST_MIN_OFF_MIN) == 9 && ST(ST_ROOM_LIMIT) == 0x01 &&
+          ST(ST_ROOM_LIMIT + 1) == 0x23);
+    CHECK(set_act(OUT_PWM, 15, 1) == (CMD_SET_ACTUATION | REPLY_ACK));
+    status();
+    CHECK(ST(ST_MIN_ON_MIN) == 15 && ST(ST_MIN_OFF_MIN) == 1 && ST(ST_ROOM_LIMIT + 1) == 0 && (ST(ST_ACT) & 4u));
+    /* a refused value changes nothing the status reports */
+    CHECK(set_act(OUT_RELAY, 16, 5) == (CMD_SET_ACTUATION | REPLY_NAK));
+    status();
+    CHECK(ST(ST_MIN_ON_MIN) == 15 && ST(ST_MIN_OFF_MIN) == 1);
+}
+
 /* test_core --actuate MIN_ON MIN_OFF L1,L2,...: compressor seconds of each hour, one per line
  * (the Python mirror alm_sheet/board/actuation.py is checked against this). */
 static int actuate_main(int argc, char **argv)
@@ -850,6 +879,7 @@ int main(int argc, char **argv)
     test_compressor_protection_under_mode_changes();
     test_pwm_mode();
     test_room_sensor_hands_back_when_too_warm();
+    test_status_reports_the_actuation_settings();
     printf("%d checks, %d failed\n", checks, failures);
     return failures ? 1 : 0;
 }
