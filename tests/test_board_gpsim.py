@@ -219,13 +219,13 @@ def test_wrong_code_refused_on_the_chip(tmp_path, cod):
     pc = Pc()
     steps = pc.auth(P.CMD_LOGIN, code=1234)
     steps += pc.auth(P.CMD_SET_LEVEL, bytes([9]), key=bytes(16))
-    steps += [pc.plain(P.CMD_STATUS, cycles=250_000)]
+    steps += [pc.plain(P.CMD_STATUS, cycles=300_000)]
     snaps, tx = run_gpsim(tmp_path, cod, steps)
     got = replies(tx)
     assert got[1][1:] == (P.CMD_LOGIN | P.REPLY_NAK, bytes([P.ERR_AUTH]))
     assert got[3][1:] == (P.CMD_SET_LEVEL | P.REPLY_NAK, bytes([P.ERR_AUTH]))
     st = P.Status.from_payload(got[4][2])
-    assert st.mode == "default" and st.default_reason == "power-on" and st.firmware == "2.0"
+    assert st.mode == "default" and st.default_reason == "power-on" and st.firmware == "2.1"
     assert st.auth_fails == 2 and st.paired
     assert (lit(snaps[3]), snaps[3]["E"]) == (bar(0), 0)
 
@@ -234,7 +234,7 @@ def test_erased_eeprom_is_unpaired_not_factory_code(tmp_path, cod):
     """No factory code: an erased board answers STATUS and takes PAIR, nothing else."""
     pc = Pc()
     steps = pc.auth(P.CMD_SET_LEVEL, bytes([9]), code=1234, key=bytes(16))
-    steps += [pc.plain(P.CMD_STATUS, cycles=250_000)]
+    steps += [pc.plain(P.CMD_STATUS, cycles=300_000)]
     _, tx = run_gpsim(tmp_path, cod, steps, eeprom=b"\xff" * 256)
     got = replies(tx)
     assert got[1][1:] == (P.CMD_SET_LEVEL | P.REPLY_NAK, bytes([P.ERR_NOT_PAIRED]))
@@ -285,13 +285,13 @@ def test_framing_error_in_the_middle_of_a_frame_does_not_swallow_the_next_frame(
 
 
 def test_overrun_resets_the_parser_and_the_next_frame_is_answered(tmp_path, cod):
-    """A second frame sent while the board transmits its 36-byte STATUS reply overflows the
+    """A second frame sent while the board transmits its 42-byte STATUS reply (34 payload bytes) overflows the
     2-byte FIFO (OERR). The receiver is restarted, the stale FIFO bytes and the half frame
     are dropped, and a frame sent right after the reply is answered."""
     fr = P.encode_frame
     steps = [
-        (fr(1, P.CMD_STATUS) + fr(2, P.CMD_STATUS), 260_000),  # 2 arrives during the reply to 1
-        (fr(3, P.CMD_STATUS), 250_000),
+        (fr(1, P.CMD_STATUS) + fr(2, P.CMD_STATUS), 300_000),  # 2 arrives during the reply to 1
+        (fr(3, P.CMD_STATUS), 300_000),
     ]
     _, tx = run_gpsim(tmp_path, cod, steps)
     got = replies(tx)
@@ -312,7 +312,7 @@ def test_overrun_in_the_middle_of_a_frame_does_not_swallow_the_next_frame(tmp_pa
     fr = P.encode_frame
     a = fr(0x5A, P.CMD_SET_LEVEL, bytes([9]) + bytes(4))
     steps = [
-        (fr(1, P.CMD_STATUS) + a[:4], 300_000),   # A's head lands during the 40-ms reply to 1
+        (fr(1, P.CMD_STATUS) + a[:4], 300_000),   # A's head lands during the 44-ms reply to 1
         (a[4:] + fr(3, P.CMD_STATUS), 400_000),   # A's tail, then B at once
         (fr(4, P.CMD_STATUS), 300_000),
     ]
@@ -353,17 +353,17 @@ def test_timer_period_gives_exact_10_ms_ticks(tmp_path, cod):
 
 
 def test_clock_keeps_time_while_answering_status_polls(tmp_path, cod):
-    """Blocking transmits used to swallow the 10 ms ticks (each 36-byte STATUS reply
-    is 38 ms on the wire). 100 polls in 5 s: the board clock still counts 5 s."""
+    """Blocking transmits used to swallow the 10 ms ticks (each 42-byte STATUS reply
+    is 44 ms on the wire). 100 polls in 6 s: the board clock still counts 6 s."""
     addr = ram_address("clock_s")
-    steps = [(P.encode_frame(k, P.CMD_STATUS), 250_000) for k in range(100)]
+    steps = [(P.encode_frame(k, P.CMD_STATUS), 300_000) for k in range(100)]
     steps.append((None, int(0.3 * CYCLES_PER_S)))
     _, tx = run_gpsim(tmp_path, cod, steps, watch=[f"0x{addr:x}"])
     assert len(replies(tx)) == 100
     ticks = second_writes(run_gpsim.writes, addr)[1:]
-    total_s = (100 * 250_000 + int(0.3 * CYCLES_PER_S)) / CYCLES_PER_S
+    total_s = (100 * 300_000 + int(0.3 * CYCLES_PER_S)) / CYCLES_PER_S
     assert len(ticks) == int(total_s + (START_CYCLE / CYCLES_PER_S))  # one write per board second
-    # every second lands within one reply (38 ms) of its exact cycle
+    # every second lands within one reply (44 ms) of its exact cycle
     assert all(abs((c - ticks[0]) - k * 100 * 8 * 6249) < 200_000 for k, c in enumerate(ticks))
 
 
@@ -412,7 +412,7 @@ def test_watchdog_resets_a_hung_loop_into_the_fail_safe(tmp_path, hang_cod):
     steps += pc.auth(P.CMD_SET_LEVEL, bytes([20]))  # 2, 3: relay on, 20 LEDs, then hung
     steps += [(None, int(0.5 * CYCLES_PER_S)),      # 4: still hung, still driving the AC
               (None, int(3.5 * CYCLES_PER_S)),      # 5
-              pc.plain(P.CMD_STATUS, cycles=250_000)]
+              pc.plain(P.CMD_STATUS, cycles=300_000)]
     snaps, tx = run_gpsim(tmp_path, hang_cod, steps)
     assert snaps[3]["E"] == 1 and (lit(snaps[4]), snaps[4]["E"]) == (bar(20), 1)
     assert (lit(snaps[5]), snaps[5]["E"]) == (bar(0), 0)

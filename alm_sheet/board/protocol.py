@@ -11,7 +11,7 @@ activation code and the frame (:func:`mac`), keyed by the 128-bit pairing key.
 import binascii
 import datetime as _dt
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Optional
 
 SYNC = b"\xa5\x5a"
 MAX_HOURS = 48
@@ -99,7 +99,8 @@ MODES = {MODE_DEFAULT: "default", MODE_OPTIMIZED: "optimized"}
 WHY = {0: "none", 1: "power-on", 2: "schedule-end", 3: "link-timeout", 4: "command", 5: "watchdog",
        6: "room-too-warm"}
 
-STATUS_LEN = 30
+STATUS_LEN = 34      # firmware 2.1: bytes 30..33 carry the actuation settings the board runs
+STATUS_LEN_2_0 = 30  # firmware 2.0 ended at the room reading (no settings: they read as None)
 AUTHENTICATED = {CMD_LOGIN, CMD_SET_CODE, CMD_LOAD, CMD_SET_LEVEL, CMD_SET_MODE, CMD_TIME, CMD_SET_TIMEOUT,
                  CMD_SET_ACTUATION}
 OUT_RELAY, OUT_PWM = 0, 1
@@ -275,12 +276,18 @@ class Status:
     on_s_this_hour: int   # compressor seconds so far this hour (full-power seconds in PWM mode)
     on_s_last_hour: int   # ... in the last full hour: what the board delivered
     room_temp_f: object   # room sensor (°F, averaged), None without a sensor
+    # The actuation settings the board runs (SET_ACTUATION, kept in EEPROM); None from firmware 2.0,
+    # whose 30-byte STATUS does not report them.
+    min_on_min: Optional[int] = None    # compressor minimum on time, minutes 1..15
+    min_off_min: Optional[int] = None   # compressor minimum off time, minutes 1..15
+    hand_back_adc: Optional[int] = None  # room hand-back limit, ADC counts like the room reading; 0 = off
 
     @classmethod
     def from_payload(cls, p: bytes) -> "Status":
-        if len(p) < STATUS_LEN:
+        if len(p) < STATUS_LEN_2_0:
             raise ValueError(f"status reply has {len(p)} bytes, expected {STATUS_LEN}")
         flags = p[5]
+        settings = len(p) >= STATUS_LEN
         return cls(
             protocol=p[0],
             firmware=f"{p[1]}.{p[2]}",
@@ -313,7 +320,30 @@ class Status:
             on_s_this_hour=(p[24] << 8) | p[25],
             on_s_last_hour=(p[26] << 8) | p[27],
             room_temp_f=(round(adc_to_f((p[28] << 8) | p[29]), 1) if (p[28] << 8) | p[29] else None),
+            min_on_min=p[30] if settings else None,
+            min_off_min=p[31] if settings else None,
+            hand_back_adc=((p[32] << 8) | p[33]) if settings else None,
         )
+
+    @property
+    def hand_back_f(self) -> Optional[float]:
+        """The room hand-back limit in °F (the nearest 0.1 °F of its ADC count), None when it is off
+        or not reported."""
+        return round(adc_to_f(self.hand_back_adc), 1) if self.hand_back_adc else None
+
+    @property
+    def actuation(self) -> dict:
+        """What the board runs as :func:`alm_sheet.actuation.board_settings` keywords; the minimum
+        times are None when the firmware (2.0) does not report them."""
+        return {"mode": self.output_mode, "min_on_min": self.min_on_min, "min_off_min": self.min_off_min}
+
+    def actuation_line(self) -> str:
+        """'actuation: relay, compressor minimum on 3 min, off 5 min; room hand-back off'."""
+        if self.min_on_min is None:
+            return f"actuation: {self.output_mode} (minimum times not reported by firmware {self.firmware})"
+        limit = "off" if not self.hand_back_adc else f"above {self.hand_back_f:.1f} °F"
+        return (f"actuation: {self.output_mode}, compressor minimum on {self.min_on_min} min, off "
+                f"{self.min_off_min} min; room hand-back {limit}")
 
     def leds(self) -> str:
         """The 20-LED bar as text, ``#`` = lit."""
@@ -335,6 +365,7 @@ class Status:
             f"output: {self.output_mode}; compressor {'on' if self.compressor_on else 'off'}; "
             f"{self.on_s_this_hour} s on this hour, {self.on_s_last_hour} s last hour "
             f"({100 * self.on_s_last_hour / 3600:.0f} % of full power)",
+            self.actuation_line(),
             f"room: {'no sensor' if self.room_temp_f is None else f'{self.room_temp_f:.1f} °F'}",
             f"paired: {'yes' if self.paired else 'no'}; failed authentications: {self.auth_fails}"
             + (f", locked out for {self.lockout_s} s" if self.lockout_s else ""),

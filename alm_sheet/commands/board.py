@@ -250,29 +250,32 @@ def cmd_push(args):
     emit([f"pushed {count} h from {start:02d}:00 ({label}{part}) to {args.port}; read back and verified",
           _delivered_line(window, st, settings)])
     _print_status(st, "  ")
-    if settings is not None and st.output_mode in ("relay", "pwm") and st.output_mode != settings.board_output:
-        print(f"alm-sheet: warning: the board's output is {st.output_mode} but the workbook's board_output says "
-              f"{settings.board_output}: its Results account {settings.board_output}; set the board with "
-              f"'{_actuation_command(settings)}' (or the workbook's board_output to {st.output_mode})",
-              file=sys.stderr)
+    differs = _actuation_mismatch(st, settings, args.port) if settings is not None else None
+    if differs is not None:
+        print(f"alm-sheet: warning: the board runs {differs.board} but the workbook's Inputs (board_output, "
+              f"min_on_min, min_off_min) say {differs.settings}: its Results account the workbook's; set the board "
+              f"with '{differs.command}' (or the workbook's Inputs to the board's: {differs.inputs})", file=sys.stderr)
     if note:
         print(f"alm-sheet: note: {note}", file=sys.stderr)
     return 0
 
 
-def _actuation_command(settings):
-    return (f"alm-sheet board actuation {settings.board_output} --min-on {int(settings.min_on_min)} "
-            f"--min-off {int(settings.min_off_min)}")
+def _actuation_mismatch(st, settings, port):
+    from ..board.actuation import mismatch
+
+    return mismatch(st, settings, port)
 
 
 def _delivered_line(levels, st, settings=None):
-    """What the board will run of the plan: n * 3 min per hour, less its minimum on/off times (the
-    workbook's ``settings``; None: the board's factory 3/5 min). The board's STATUS says its output
-    mode but not its minimum times, so those are the workbook's and the line says so."""
+    """What the board will run of the plan: n * 3 min per hour, less its minimum on/off times: the
+    board's own (its STATUS, firmware 2.1); from firmware 2.0, which does not report them, the
+    workbook's ``settings`` (None: the board's factory 3/5 min), and the line says whose."""
     from ..board.actuation import compressor_seconds
 
     planned = sum(levels) * 180
-    if settings is None:
+    if getattr(st, "min_on_min", None) is not None:
+        min_on, min_off, whose = st.min_on_min, st.min_off_min, "the board's"
+    elif settings is None:
         min_on, min_off, whose = 3, 5, "the board's factory settings"
     else:
         min_on, min_off = int(settings.min_on_min), int(settings.min_off_min)
@@ -353,8 +356,13 @@ def cmd_actuation(args):
         board.login(code)
         board.set_actuation(args.output, args.min_on, args.min_off, args.hand_back_f)
         st = board.status()
-    emit([f"board on {args.port}: output {st.output_mode}, compressor minimum on {args.min_on} min, "
-          f"off {args.min_off} min"])
+    if st.min_on_min is None:  # firmware 2.0 does not report its settings: say what was sent
+        emit([f"board on {args.port}: output {st.output_mode}, compressor minimum on {args.min_on} min, "
+              f"off {args.min_off} min"])
+    else:  # what the board reports it now runs
+        limit = "off" if not st.hand_back_adc else f"above {st.hand_back_f:.1f} °F"
+        emit([f"board on {args.port}: output {st.output_mode}, compressor minimum on {st.min_on_min} min, "
+              f"off {st.min_off_min} min, room hand-back {limit}"])
     return 0
 
 

@@ -68,25 +68,24 @@ def board_levels_before(log: RunLog, hour: dt.datetime, n_hours: int = BOARD_HIS
     return levels[::-1]
 
 
-def board_power_kw(settings: Settings, level: int, before=(), output_mode: Optional[str] = None) -> float:
+def board_power_kw(settings: Settings, level: int, before=(), board: Optional[dict] = None) -> float:
     """Average power (kW) the board delivers in an hour at ``level`` after the levels ``before``
-    (min on/off times included, :func:`alm_sheet.actuation.delivered_power_kw`) with the settings'
-    minimum on/off times; ``output_mode``: the board's ("relay"/"pwm", from its STATUS), None: the
-    settings' ``board_output``."""
-    board = settings.board
-    if output_mode in ("relay", "pwm"):
-        board["mode"] = output_mode  # what the board runs, whatever the workbook says
-    return float(actuation.delivered_power_kw(list(before) + [int(level)], settings.p_max_kw, **board)[-1])
+    (min on/off times included, :func:`alm_sheet.actuation.delivered_power_kw`); ``board``: the
+    actuation keywords the board runs (its STATUS, :func:`alm_sheet.board.actuation.runs`), None:
+    the settings' ``board_output``, ``min_on_min``, ``min_off_min``."""
+    keywords = settings.board if board is None else board
+    return float(actuation.delivered_power_kw(list(before) + [int(level)], settings.p_max_kw, **keywords)[-1])
 
 
 def board_energy_kwh(cfg: RunConfig, log: RunLog, hour: dt.datetime, level_sent, last_acked,
-                     output_mode: Optional[str] = None) -> Optional[float]:
+                     board: Optional[dict] = None) -> Optional[float]:
     """Energy (kWh) the board delivers in ``hour``: for the level sent, else for the level of its
-    last plan; None while it is in its fail-safe (the AC's thermostat runs, nothing says what)."""
+    last plan; None while it is in its fail-safe (the AC's thermostat runs, nothing says what).
+    ``board``: the actuation it reported (None: the settings')."""
     level = level_sent if level_sent is not None else assumed_level(last_acked, hour)
     if level is None:
         return None
-    return board_power_kw(cfg.settings, level, board_levels_before(log, hour), output_mode)  # kW for 1 h
+    return board_power_kw(cfg.settings, level, board_levels_before(log, hour), board)  # kW for 1 h
 
 
 def _state(cfg: RunConfig, log: RunLog):

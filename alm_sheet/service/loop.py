@@ -116,12 +116,17 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
     # 6. accounting: what the board delivers for the level it runs (sent, else its last plan's;
     # min on/off times included) is the power the room estimate and the cost count, not level·Pmax/20
     # (power_sent_kw, logged beside it). In its fail-safe the AC runs its thermostat (estimated).
-    board_output = getattr(status, "output_mode", None)
-    if board_output in ("relay", "pwm") and board_output != s.board_output:
-        events.append(("board", f"the board's output is {board_output} but the settings' board_output says "
-                                f"{s.board_output}: accounting the board's; make them agree ('alm-sheet board "
-                                f"actuation {s.board_output}', or board_output {board_output})"))
-    energy_board = board_energy_kwh(cfg, log, hour, level_sent, last_acked, board_output)
+    # The board's own actuation (output mode and minimum on/off times from its STATUS); the settings'
+    # only when it did not answer (or its firmware, 2.0, does not report the minimum times).
+    from ..board.actuation import mismatch, runs  # the board package (pyserial) only when a run steps
+
+    board = runs(status, s.board) if status is not None else None
+    differs = mismatch(status, s) if status is not None else None
+    if differs is not None:
+        events.append(("board", f"the board runs {differs.board} but the settings (board_output, min_on_min, "
+                                f"min_off_min) say {differs.settings}: accounting the board's; make them agree "
+                                f"('{differs.command}', or the settings' {differs.inputs})"))
+    energy_board = board_energy_kwh(cfg, log, hour, level_sent, last_acked, board)
     t_out = float(window.t_out[0])
     p_est, basis, temp_end = _estimate(cfg, hour, temp0, t_out, level_sent, last_acked, events, model, energy_board)
     keep = plan_made != hour

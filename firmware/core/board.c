@@ -66,6 +66,7 @@ static uint8_t clock_s;
 /* actuation (see PROTOCOL.md, "Actuation") */
 static uint8_t out_mode;
 static uint16_t min_on_s, min_off_s;
+static uint8_t min_on_m, min_off_m; /* the same in minutes, as set: STATUS reports them */
 static uint8_t engaged;          /* the relay holds the AC: optimized, or handing back */
 static uint8_t comp_on;          /* compressor called (relay mode) */
 static uint16_t comp_s;          /* seconds in the present compressor state, saturating */
@@ -473,6 +474,8 @@ static void settings_load(void)
         on = hal_eeprom_read((uint8_t)(base + 2u));
         off = hal_eeprom_read((uint8_t)(base + 3u));
     }
+    min_on_m = on;
+    min_off_m = off;
     min_on_s = minutes_s(on);
     min_off_s = minutes_s(off);
     room_limit = base == 0xFFu ? 0u : (uint16_t)(((uint16_t)hal_eeprom_read((uint8_t)(base + 4u)) << 8) |
@@ -494,12 +497,14 @@ static uint8_t cmd_set_actuation(void)
     set_base = ee_slot;
     room_limit = (uint16_t)(((uint16_t)rx_buf[3] << 8) | rx_buf[4]);
     out_mode = rx_buf[0];
+    min_on_m = rx_buf[1];
+    min_off_m = rx_buf[2];
     min_on_s = minutes_s(rx_buf[1]);
     min_off_s = minutes_s(rx_buf[2]);
     return ERR_NONE;
 }
 
-/* One byte of the STATUS reply, computed when sent: no 28-byte buffer in the PIC's RAM. */
+/* One byte of the STATUS reply, computed when sent: no 34-byte buffer in the PIC's RAM. */
 uint8_t board_status_byte(uint8_t i)
 {
     int16_t p;
@@ -537,7 +542,11 @@ uint8_t board_status_byte(uint8_t i)
     case ST_LAST_ON_S: return (uint8_t)(last_on_s >> 8);
     case ST_LAST_ON_S + 1: return (uint8_t)(last_on_s & 0xFFu);
     case ST_ROOM_ADC: return (uint8_t)(room_adc >> 8);
-    default: return (uint8_t)(room_adc & 0xFFu); /* ST_ROOM_ADC + 1 */
+    case ST_ROOM_ADC + 1: return (uint8_t)(room_adc & 0xFFu);
+    case ST_MIN_ON_MIN: return min_on_m;
+    case ST_MIN_OFF_MIN: return min_off_m;
+    case ST_ROOM_LIMIT: return (uint8_t)(room_limit >> 8);
+    default: return (uint8_t)(room_limit & 0xFFu); /* ST_ROOM_LIMIT + 1 */
     }
 }
 

@@ -8,7 +8,7 @@
 
 #define BOARD_PROTO_VERSION 2
 #define BOARD_FW_MAJOR 2
-#define BOARD_FW_MINOR 0
+#define BOARD_FW_MINOR 1  /* 2.1: STATUS grew bytes 30..33 (the actuation settings) */
 
 #define BOARD_SYNC1 0xA5u
 #define BOARD_SYNC2 0x5Au
@@ -104,7 +104,7 @@
 #define BOARD_MIN_OFF_MIN 5u
 #define BOARD_MAX_MIN_TIME 15u
 
-#define STATUS_LEN 30u
+#define STATUS_LEN 34u  /* firmware 2.0: 30 (no bytes 30..33) */
 #define ST_PROTO 0
 #define ST_FW_MAJOR 1
 #define ST_FW_MINOR 2
@@ -131,6 +131,9 @@
 #define ST_ON_S 24        /* 2 bytes: compressor seconds (full-power seconds in PWM mode) this hour so far */
 #define ST_LAST_ON_S 26   /* 2 bytes: the same for the last full hour: the energy delivered */
 #define ST_ROOM_ADC 28    /* 2 bytes: room sensor, averaged 10-bit ADC counts; 0 = no sensor */
+#define ST_MIN_ON_MIN 30  /* the actuation settings the board runs (SET_ACTUATION, EEPROM): minimum on, */
+#define ST_MIN_OFF_MIN 31 /* ... minimum off time, minutes 1..15, */
+#define ST_ROOM_LIMIT 32  /* 2 bytes: room hand-back limit, ADC counts as the room reading; 0 = off */
 
 void board_init(void);                 /* power-on / reset */
 void board_rx_byte(uint8_t byte);      /* feed one received byte ... */
