@@ -25,7 +25,8 @@ One step, at the start of hour ``h`` (aligned to the ISO's clock hour in its tim
 
 Accounting: ``cost_hour_usd`` = price used for the hour × energy the board delivers for the
 level it ran (``energy_board_kwh``: the level acknowledged, else its last plan's, min on/off times
-included, :mod:`alm_sheet.actuation`) / 1000; in its fail-safe the thermostat's estimate. An hour
+included, with the output mode and minimum times the board reports in its STATUS, the settings'
+only when it did not answer; :mod:`alm_sheet.actuation`) / 1000; in its fail-safe the thermostat's estimate. An hour
 the service was not running at all (a ``missed`` row) has no cost and no discomfort (NULL:
 unknown, not 0); "so far" totals cover the hours run and say how many were missed. The
 room-temperature estimate and the discomfort use the same power, ``power_est_kw``: what the board
