@@ -155,3 +155,39 @@ def test_a_30_byte_status_of_firmware_2_0_parses_without_the_settings():
     assert "actuation: relay (minimum times not reported by firmware 2.0)" in st.lines()
     with pytest.raises(ValueError, match="29 bytes"):
         Status.from_payload(old[:29])
+
+
+def test_the_minimum_times_differ_only_where_they_act():
+    """A pwm board runs no on/off cycles: its minimum times never make a difference with a pwm
+    workbook; a firmware 2.0 board (no minimum times reported) differs only in its output mode;
+    the command keeps the board's hand-back limit."""
+    from alm_sheet.board.actuation import mismatch, runs
+    from alm_sheet.board.protocol import Status, adc_to_f, f_to_adc
+    from alm_sheet.settings import Settings
+
+    def status(mode, on, off, limit=0, firmware_2_0=False):
+        p = bytearray([2, 2, 1]) + bytes(31)
+        p[23] = 4 if mode == "pwm" else 0
+        p[30:34] = bytes([on, off, limit >> 8, limit & 0xFF])
+        return Status.from_payload(bytes(p[:30]) if firmware_2_0 else bytes(p))
+
+    pwm_book = Settings(board_output="pwm", min_on_min=3, min_off_min=5)
+    relay_book = Settings(board_output="relay", min_on_min=3, min_off_min=5)
+    assert mismatch(status("pwm", 7, 9), pwm_book) is None
+    assert mismatch(status("relay", 7, 9, firmware_2_0=True), relay_book) is None
+    assert mismatch(status("relay", 3, 5), relay_book) is None
+    old = mismatch(status("pwm", 7, 9, firmware_2_0=True), relay_book)
+    assert (old.board, old.inputs) == ("pwm", "board_output pwm")
+    limit = f_to_adc(90.0)
+    d = mismatch(status("relay", 7, 9, limit), pwm_book, port="/dev/ttyUSB0")
+    assert d.board == "relay, minimum on 7 / off 9 min" and d.settings == "pwm"
+    assert d.inputs == "board_output relay, min_on_min 7, min_off_min 9"
+    assert d.command == "alm-sheet board actuation pwm --min-on 3 --min-off 5 --hand-back-f 89.8 --port /dev/ttyUSB0"
+    assert f_to_adc(89.8) == limit  # the nearest count to 90 °F reads 89.8 °F and sets the same count
+    # every count survives the 0.1 °F the command prints (one count is 0.88 °F)
+    assert all(f_to_adc(round(adc_to_f(c), 1)) == c for c in range(1, 1024))
+    # accounting: the board's, the settings' for what the board does not report (or no status)
+    assert runs(status("relay", 7, 9), relay_book.board) == {"mode": "relay", "min_on_min": 7, "min_off_min": 9}
+    assert runs(status("pwm", 7, 9, firmware_2_0=True), relay_book.board) == {"mode": "pwm", "min_on_min": 3,
+                                                                                "min_off_min": 5}
+    assert runs(None, relay_book.board) == relay_book.board
