@@ -123,17 +123,19 @@ def push_store(store, port: Optional[str] = None, now: Optional[dt.datetime] = N
     from types import SimpleNamespace
 
     from .board.client import BoardClient
-    from .commands.board import _code, _stored_levels, _window
+    from .board.clock import board_time, zone_name
+    from .commands.board import _code, _stored_levels, _window, workbook_zone
 
     levels, hours = _stored_levels(store, store.label, "level_elastic")
     port = port or board_port(store)
-    now = now or dt.datetime.now()
+    zone, why = workbook_zone(store, store.label)  # the board clock in the workbook's timezone, as 'run'
+    now = now or board_time(zone)
     first, count, note = _window(levels, hours, SimpleNamespace(from_hour=None, hours=None, start_hour=None),
                                  store.label, now)
-    with BoardClient(port) as board:
+    with BoardClient(port, tz=zone) as board:
         board.push_schedule(levels[first:first + count], code=_code(None), now=now)
-    return (f"pushed {count} h from {now:%H}:00 to {port}; read back and verified"
-            + (f"; note: {note}" if note else ""))
+    return (f"pushed {count} h from {now:%H}:00 to {port}; read back and verified; board clock in "
+            f"{zone_name(zone)} ({why})" + (f"; note: {note}" if note else ""))
 
 
 def run_mpc_store(store) -> str:

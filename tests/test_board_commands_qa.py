@@ -76,10 +76,12 @@ def test_push_sets_the_board_clock_in_the_workbooks_timezone(utc_machine, chicag
     assert st.start_hour in (dt.datetime.now(CHICAGO).hour, (dt.datetime.now(CHICAGO).hour + 1) % 24)
 
 
-def test_the_push_button_sets_the_board_clock_in_the_workbooks_timezone(utc_machine, chicago_book, vboard):
+def test_the_push_button_sets_the_board_clock_in_the_workbooks_timezone(utc_machine, chicago_book, vboard,
+                                                                       monkeypatch):
     from alm_sheet import xl
     from alm_sheet.workbook import OpenpyxlStore, open_workbook
 
+    monkeypatch.setenv("ALM_SHEET_BOARD_CODE", str(CODE))
     store = OpenpyxlStore(open_workbook(chicago_book), chicago_book.name, chicago_book)
     ok, message = xl.press("push_to_board", store, port=vboard.port)
     assert ok, message
@@ -99,11 +101,16 @@ def test_board_mode_keeps_a_clock_that_push_set(utc_machine, chicago_book, vboar
     assert code == 0, err
     with BoardClient(vboard.port) as board:
         assert _seconds_apart(board.status(), dt.datetime.now(CHICAGO)) <= 2
-    # --tz sets it on purpose.
+    # --tz sets it on purpose: a plan for Tokyo's hours, kept across a reset (which unsets the clock).
+    code, out, err = run_cli("push", "--levels", "5,6,7", "--port", vboard.port, "--code", CODE, "--tz", "Asia/Tokyo",
+                             "--no-activate")
+    assert code == 0, err
+    vboard.reset()
+    assert vboard.wait_for("reset", 5) is not None
     code, out, err = run_cli("board", "mode", "optimized", "--port", vboard.port, "--code", CODE,
                              "--tz", "Asia/Tokyo")
     assert code == 0, err
-    assert "Asia/Tokyo" in out
+    assert "board clock set to" in out and "Asia/Tokyo (--tz)" in out
     with BoardClient(vboard.port) as board:
         assert _seconds_apart(board.status(), dt.datetime.now(ZoneInfo("Asia/Tokyo"))) <= 2
 

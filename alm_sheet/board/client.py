@@ -15,6 +15,7 @@ import serial
 
 from ..errors import AlmSheetError, InputError
 from . import protocol as P
+from .clock import board_time
 
 try:
     import termios
@@ -104,7 +105,10 @@ class BoardClient:
     to inject faults). ``stats`` counts frames, retries and bad replies.
     """
 
-    def __init__(self, port, timeout=DEFAULT_TIMEOUT_S, retries=DEFAULT_RETRIES, key=None):
+    def __init__(self, port, timeout=DEFAULT_TIMEOUT_S, retries=DEFAULT_RETRIES, key=None, tz=None):
+        """``tz``: the zone of the board's clock (the plans' hours), for TIME frames that carry
+        "now" (:func:`alm_sheet.board.clock.board_time`; None: the PC's local zone)."""
+        self.tz = tz
         self.key = None if key is None and not os.environ.get(KEY_ENV) else parse_key(
             key if key is not None else os.environ[KEY_ENV], "--key" if key is not None else f"${KEY_ENV}")
         self.code = None
@@ -146,8 +150,8 @@ class BoardClient:
                 return None
             try:
                 data = self.ser.read(max(1, getattr(self.ser, "in_waiting", 0) or 1))
-            except serial.SerialException as exc:
-                raise PortError(f"lost the port {self.url}: {exc}") from None
+            except serial.SerialException:
+                raise PortError(_lost(self.url)) from None
             if not data:
                 continue
             before = self.decoder.crc_errors
@@ -181,9 +185,9 @@ class BoardClient:
                 self.ser.reset_input_buffer()
                 self.ser.write(frame)
                 self.ser.flush()
-            except (serial.SerialException, *_TTY_ERRORS) as exc:
+            except (serial.SerialException, *_TTY_ERRORS):
                 # A pty whose other end closed raises termios.error (EIO) on flush.
-                raise PortError(f"lost the port {self.url}: {exc}") from None
+                raise PortError(_lost(self.url)) from None
             self.stats["frames"] += 1
             wire = P.wire_seconds(len(frame) + P.MAX_REPLY.get(command, P.SHORT_REPLY), BAUDRATE)
             wire += EEPROM_S.get(command, 0.0) + (EEPROM_AUTH_S if nonce is not None else 0.0)
@@ -242,6 +246,8 @@ class BoardClient:
                 self._say_if_locked(exc)
                 raise
             except NakError as exc:
+                if exc.reason == P.ERR_LOCKED_OUT:
+                    self._say_seconds_left(exc)
                 if exc.reason != P.ERR_NO_CHALLENGE or again:
                     raise
 
@@ -256,6 +262,17 @@ class BoardClient:
             exc.locked_out = True
             wait = f" (wait {st.lockout_s} s)" if st.lockout_s else ""
             exc.args = (f"{exc.args[0]}; the board is now locked out after repeated failed authentications{wait}",)
+
+    def _say_seconds_left(self, exc):
+        """A command refused during a lockout: the message says how long it lasts (from STATUS).
+        Exit 5 (a board refusal, retried later), not 6: the board checked no code, so whether
+        this one is right is unknown."""
+        try:
+            st = self.status()
+        except BoardError:
+            return
+        if st.lockout_s:
+            exc.args = (f"{exc.args[0]}; try again in {st.lockout_s} s",)
 
     def login(self, code):
         """Check ``code`` (with the pairing key) on the board: an authenticated no-op."""
@@ -280,14 +297,25 @@ class BoardClient:
         self.code = new_code
 
     def sync_time(self, when=None):
-        """Set the board clock to ``when`` (default: now, taken as the frame is built). Returns it."""
-        when = when or _dt.datetime.now()
+        """Set the board clock to ``when`` (default: now in ``self.tz``, taken as the frame is
+        built). Returns it."""
+        when = when or board_time(self.tz)
         day = (when.date() - P.EPOCH).days
         if not 0 <= day <= 0xFFFF:
             raise InputError(f"date {when:%Y-%m-%d} is outside what the board counts (2000..2179)")
         self.authed(P.CMD_TIME, bytes([day >> 8, day & 0xFF, when.hour, when.minute, when.second]))
         self._board_hour = when.hour
         return when
+
+    def ensure_clock(self, force=False):
+        """Set the board clock to now in ``self.tz`` when ``force`` or when the board's clock is
+        not set (after a reset); else keep it: the last push set it in its plan's zone, which a
+        command without a workbook does not know. Returns (Status before, the time set or None)."""
+        st = self.status()
+        if force or not st.clock_set:
+            return st, self.sync_time()
+        self._board_hour = st.hour
+        return st, None
 
     def load_schedule(self, levels, start_hour, board_hour=None):
         """Load ``levels`` to begin at the next ``start_hour``:00 (now, if it is the board's
@@ -313,7 +341,7 @@ class BoardClient:
         if not 0 <= level <= P.MAX_LEVEL:
             raise InputError(f"level {level} is outside 0..{P.MAX_LEVEL}", where="--level")
         if getattr(self, "_board_hour", None) is None:
-            self.sync_time()  # the level is for "this hour": the board must know the date
+            self.ensure_clock()  # the level is for "this hour": the board must know the date
         self.authed(P.CMD_SET_LEVEL, bytes([level]))
 
     def set_mode(self, mode):
@@ -327,18 +355,7 @@ class BoardClient:
         unit), the compressor's minimum on and off times, 1..15 min, and the room temperature
         (°F, None = off) above which the board hands the AC back to its thermostat after a
         minute. Kept in the board's EEPROM."""
-        mode = {"relay": P.OUT_RELAY, "pwm": P.OUT_PWM}.get(output_mode)
-        if mode is None:
-            raise InputError(f"unknown output mode {output_mode!r}; use 'relay' or 'pwm'", where="output mode")
-        for name, v in (("--min-on", min_on_min), ("--min-off", min_off_min)):
-            if not 1 <= int(v) <= 15:
-                raise InputError(f"{v} min is outside 1..15", where=name)
-        limit = 0
-        if hand_back_f is not None:
-            if not 50 <= float(hand_back_f) <= 120:
-                raise InputError(f"{hand_back_f} °F is outside 50..120", where="--hand-back-f")
-            limit = P.f_to_adc(hand_back_f)
-        self.authed(P.CMD_SET_ACTUATION, bytes([mode, int(min_on_min), int(min_off_min), limit >> 8, limit & 0xFF]))
+        self.authed(P.CMD_SET_ACTUATION, actuation_args(output_mode, min_on_min, min_off_min, hand_back_f))
 
     def set_link_timeout(self, minutes):
         minutes = int(minutes)
@@ -360,7 +377,7 @@ class BoardClient:
         mid-push; a wrong code or a refused value is not retried.
         """
         levels = check_levels(levels)
-        last = None
+        last, loaded = None, False
         for _ in range(attempts):
             try:
                 self.login(code)
@@ -372,6 +389,7 @@ class BoardClient:
                 sent = levels
                 if late_h > 0:  # the hour turned since the window was chosen
                     sent, first = check_levels(levels[late_h:]), when.hour
+                loaded = True  # from here on the board may hold the new plan
                 self.load_schedule(sent, first, board_hour=when.hour)
                 got_start, got = self.read_schedule()
                 if got_start != first or got != sent:
@@ -389,13 +407,45 @@ class BoardClient:
                 return st
             except NoReplyError as exc:
                 last = exc
+            except PortError as exc:
+                if loaded:
+                    raise PortError(f"{exc}: {MAY_HOLD_PLAN}") from None
+                raise
             except NakError as exc:
                 if exc.reason not in (P.ERR_NO_CHALLENGE, P.ERR_NO_CLOCK):  # else: a reset mid-push
                     raise
                 last = exc
             except VerifyError as exc:
                 last = exc
+        if loaded and isinstance(last, NoReplyError):
+            raise NoReplyError(f"{last}: {MAY_HOLD_PLAN}")
         raise last
+
+
+MAY_HOLD_PLAN = "the board may already hold the new plan; push again to be sure"
+
+
+def _lost(url):
+    """The port went away under us (unplugged, the virtual board stopped): pyserial's own text
+    ("device reports readiness to read but returned no data ...") says nothing more."""
+    return f"lost the port {url} (the board or its adapter was disconnected)"
+
+
+def actuation_args(output_mode="relay", min_on_min=3, min_off_min=5, hand_back_f=None) -> bytes:
+    """The SET_ACTUATION arguments (mode, min on, min off, hand-back ADC limit, 0 = off), checked:
+    InputError naming the option, so a command can refuse them before it opens the port."""
+    mode = {"relay": P.OUT_RELAY, "pwm": P.OUT_PWM}.get(output_mode)
+    if mode is None:
+        raise InputError(f"unknown output mode {output_mode!r}; use 'relay' or 'pwm'", where="output mode")
+    for name, v in (("--min-on", min_on_min), ("--min-off", min_off_min)):
+        if not 1 <= int(v) <= 15:
+            raise InputError(f"{v} min is outside 1..15", where=name)
+    limit = 0
+    if hand_back_f is not None:
+        if not 50 <= float(hand_back_f) <= 120:  # also refuses NaN
+            raise InputError(f"{hand_back_f:g} °F is outside 50..120", where="--hand-back-f")
+        limit = P.f_to_adc(hand_back_f)
+    return bytes([mode, int(min_on_min), int(min_off_min), limit >> 8, limit & 0xFF])
 
 
 def check_levels(levels):

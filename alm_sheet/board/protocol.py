@@ -79,7 +79,7 @@ REASONS = {
     ERR_NO_CHALLENGE: "no challenge issued (board reset?)",
     ERR_AUTH: "wrong activation code or pairing key",
     ERR_NO_SCHEDULE: "no schedule for the current hour",
-    ERR_LOCKED_OUT: "locked out after repeated failed authentications (see 'board status')",
+    ERR_LOCKED_OUT: "locked out after repeated failed authentications",
     ERR_STALE_SEQ: "stale sequence number (replayed frame)",
     ERR_NOT_PAIRED: "the board is not paired (alm-sheet board pair)",
     ERR_PAIRED: "the board is already paired (erase its EEPROM with a programmer to pair again)",
@@ -319,6 +319,23 @@ class Status:
         """The 20-LED bar as text, ``#`` = lit."""
         return "#" * self.output_level + "." * (MAX_LEVEL - self.output_level)
 
+    def schedule_text(self) -> str:
+        """Where the board is in its schedule, without an index past its end: none, kept but
+        not playing (clock not set), waiting to start, playing, or over."""
+        if not self.count:
+            return "0 h (none loaded)"
+        plan = f"{self.count} h from {self.start_hour:02d}:00"
+        if not self.clock_set:
+            return f"{plan}, kept in EEPROM; it plays once the clock is set (the next push)"
+        if self.waiting:
+            return f"{plan}, waiting to start"
+        if self.hours_left:
+            return f"{plan}, index {self.index}, {self.hours_left} h left"
+        end = (self.start_hour + self.count) % 24
+        # The board reports the index in one byte: hours since the end only while it fits.
+        ago = f", {self.index - self.count} h ago" if self.count < self.index < 255 else ""
+        return f"{plan}, over (ended at {end:02d}:00{ago})"
+
     def lines(self) -> list:
         reason = "" if self.mode == "optimized" else f" (why: {self.default_reason})"
         if self.mode == "optimized" and self.waiting:
@@ -326,8 +343,9 @@ class Status:
         return [
             f"firmware: {self.firmware} (protocol {self.protocol})",
             f"mode: {self.mode}{reason}",
-            f"clock: {self.hour:02d}:{self.minute:02d}:{self.second:02d}",
-            f"schedule: {self.count} h from {self.start_hour:02d}:00, index {self.index}, {self.hours_left} h left",
+            f"clock: {self.hour:02d}:{self.minute:02d}:{self.second:02d}"
+            + ("" if self.clock_set else " (not set: the board plays nothing until the next push)"),
+            f"schedule: {self.schedule_text()}",
             f"level: {self.level} scheduled, {self.output_level} output  [{self.leds()}]",
             f"relay: {'on (board holds the AC)' if self.relay_engaged else 'off (AC on its own thermostat)'}"
             + (" -- handing back after the compressor's minimum time" if self.relay_engaged and

@@ -28,17 +28,78 @@ def _code(value, what="--code"):
 
 
 def _levels_arg(text):
+    from ..board.protocol import MAX_LEVEL
+
     try:
-        return [int(v) for v in text.replace(";", ",").split(",") if v.strip()]
+        levels = [int(v) for v in text.replace(";", ",").split(",") if v.strip()]
     except ValueError:
-        raise InputError(f"--levels {text!r}: expected comma-separated whole numbers 0..20", where="--levels") from None
+        raise InputError(f"{text!r}: expected comma-separated whole numbers 0..{MAX_LEVEL}", where="--levels") from None
+    for k, v in enumerate(levels):
+        if not 0 <= v <= MAX_LEVEL:
+            raise InputError(f"level {v} at hour {k} is outside 0..{MAX_LEVEL}", where="--levels")
+    return levels
 
 
 def _client(args):
     from ..board.client import BoardClient
 
     check_link_options(args.timeout, args.retries)
-    return BoardClient(args.port, timeout=args.timeout, retries=args.retries, key=getattr(args, "key", None))
+    return BoardClient(args.port, timeout=args.timeout, retries=args.retries, key=getattr(args, "key", None),
+                       tz=getattr(args, "zone", None))
+
+
+def _tz_arg(args):
+    """--tz as a zone (None when not given), checked before the port is opened."""
+    from ..board.clock import parse_zone
+
+    args.zone = None if getattr(args, "tz", None) is None else parse_zone(args.tz, "--tz")
+    return args.zone
+
+
+def workbook_zone(store, label, tz_option=None):
+    """(zone, why) of the board clock for a push of this workbook: its Inputs ``timezone`` (the
+    zone of its hours, which ``run`` uses too), else ``tz_option`` (--tz), else the PC's (None)."""
+    from ..board.clock import parse_zone
+    from ..sheetio import read_settings
+
+    name = read_settings(store)[1]
+    if name:
+        zone = parse_zone(name, f"{label}: timezone")
+        if tz_option is not None and tz_option.key != zone.key:
+            raise InputError(f"{tz_option.key}, but the workbook's hours are in {zone.key} (its timezone Input): "
+                             "leave --tz out, or change the workbook's timezone", where="--tz")
+        return zone, "the workbook's timezone"
+    if tz_option is not None:
+        return tz_option, "--tz"
+    return None, "the PC's local zone: the workbook has no timezone; --tz gives one"
+
+
+def _clock_line(st, zone, why):
+    from ..board.clock import zone_name
+
+    return f"  board clock set to {st.hour:02d}:{st.minute:02d} {zone_name(zone)} ({why})"
+
+
+def _starts_line(now, start, count, st):
+    """(text for the pushed line, warning or None) of a plan that starts later than now's hour:
+    when ("tomorrow at 16:00 (in 21 h 59 min)") and whether the board's link timeout fires first."""
+    wait_h = (start - now.hour) % 24
+    if not wait_h:
+        return "", None
+    begins = now.replace(minute=0, second=0, microsecond=0) + dt.timedelta(hours=wait_h)
+    wait_min = int((begins - now).total_seconds() // 60)
+    day = "tomorrow " if begins.date() > now.date() else ""
+    text = f"; starts {day}at {start:02d}:00 (in {_minutes(wait_min)})"
+    if st.mode != "optimized" or not st.waiting or wait_min < st.timeout_min:
+        return text, None
+    # The board hands the AC back at its link timeout, and a waiting plan never starts after that.
+    return text, (f"the board's link timeout ({st.timeout_min} min) hands the AC back to its thermostat "
+                  f"before the plan starts at {start:02d}:00 (in {_minutes(wait_min)}) unless you push again "
+                  f"within {st.timeout_min} min (e.g. every hour from cron); --start-hour {now.hour} runs it from now")
+
+
+def _minutes(n):
+    return f"{n} min" if n < 60 else f"{n // 60} h {n % 60:02d} min"
 
 
 def check_link_options(timeout, retries):
@@ -208,8 +269,10 @@ def _start_hour(hours, first, args):
 def cmd_push(args):
     if (args.workbook is None) == (args.levels is None):
         raise InputError("give a workbook or --levels (one of them)", where="push")
+    from ..board.clock import board_time
+
     check_link_options(args.timeout, args.retries)
-    now = dt.datetime.now()
+    zone, why = _tz_arg(args), ("--tz" if args.tz else "the PC's local zone; --tz gives another")
     settings = None  # the workbook's board actuation (board_output, min_on_min, min_off_min)
     if args.levels is not None:
         levels, hours, label = _levels_arg(args.levels), [], "--levels"
@@ -227,6 +290,10 @@ def cmd_push(args):
         store = _store(args.workbook)
         levels, hours = _stored_levels(store, label, args.levels_name)
         settings = read_settings(store)[0]
+        zone, why = workbook_zone(store, label, zone)
+        args.zone = zone
+    # The plan's hours and the board's clock are in the workbook's zone, as for 'run'.
+    now = board_time(zone)
     first, count, note = _window(levels, hours, args, label, now)
     start = _start_hour(hours, first, args)
     if start is not None and args.start_hour is None:
@@ -247,8 +314,9 @@ def cmd_push(args):
         part = f", hours {first}..{first + count - 1} of {len(levels)}"
         if hours and isinstance(hours[first], dt.datetime):
             part += f" = {hours[first]:%Y-%m-%d %H:%M} on"
-    emit([f"pushed {count} h from {start:02d}:00 ({label}{part}) to {args.port}; read back and verified",
-          _delivered_line(window, st, settings)])
+    starts, late = _starts_line(now, start, count, st)
+    emit([f"pushed {count} h from {start:02d}:00 ({label}{part}) to {args.port}; read back and verified{starts}",
+          _clock_line(st, zone, why), _delivered_line(window, st, settings)])
     _print_status(st, "  ")
     if settings is not None and st.output_mode in ("relay", "pwm") and st.output_mode != settings.board_output:
         print(f"alm-sheet: warning: the board's output is {st.output_mode} but the workbook's board_output says "
@@ -257,6 +325,8 @@ def cmd_push(args):
               file=sys.stderr)
     if note:
         print(f"alm-sheet: note: {note}", file=sys.stderr)
+    if late:
+        print(f"alm-sheet: warning: {late}", file=sys.stderr)
     return 0
 
 
@@ -289,15 +359,30 @@ def cmd_status(args):
     return 0
 
 
+def _clock_said(board, args):
+    """Set the board clock for a command without a workbook (mode optimized, set-level): in --tz
+    when given; else keep the board's clock when it is set (the last push set it in its plan's
+    zone, e.g. the workbook's timezone, which may not be the PC's); else the PC's local zone.
+    Returns what was done, for the command's output."""
+    from ..board.clock import zone_name
+
+    st, when = board.ensure_clock(force=args.zone is not None)
+    if when is None:
+        return f"board clock kept at {st.hour:02d}:{st.minute:02d} (set by the last push; --tz sets it)"
+    why = "--tz" if args.zone is not None else "the PC's local zone: the board's clock was not set; --tz gives another"
+    return f"board clock set to {when:%H:%M} {zone_name(args.zone)} ({why})"
+
+
 def cmd_mode(args):
-    code = _code(args.code)
+    code, _ = _code(args.code), _tz_arg(args)
+    clock = None
     with _client(args) as board:
         board.login(code)
         if args.mode == "optimized":
-            board.sync_time()
+            clock = _clock_said(board, args)
         board.set_mode(args.mode)
         st = board.status()
-    emit([f"board on {args.port} is now in {st.mode} mode"])
+    emit([f"board on {args.port} is now in {st.mode} mode"] + ([f"  {clock}"] if clock else []))
     return 0
 
 
@@ -316,12 +401,13 @@ def cmd_set_level(args):
 
     if not 0 <= args.level <= MAX_LEVEL:
         raise InputError(f"level {args.level} is outside 0..{MAX_LEVEL}", where="LEVEL")
-    code = _code(args.code)
+    code, _ = _code(args.code), _tz_arg(args)
     with _client(args) as board:
         board.login(code)
+        clock = _clock_said(board, args)
         board.set_level(args.level)
         st = board.status()
-    emit([f"board on {args.port}: level {st.output_level} now  [{st.leds()}]"])
+    emit([f"board on {args.port}: level {st.output_level} now  [{st.leds()}]", f"  {clock}"])
     return 0
 
 
@@ -348,13 +434,22 @@ def _key_env():
 
 
 def cmd_actuation(args):
+    from ..board.client import actuation_args
+
+    actuation_args(args.output, args.min_on, args.min_off, args.hand_back_f)  # before the port and a login
     code = _code(args.code)
     with _client(args) as board:
         board.login(code)
         board.set_actuation(args.output, args.min_on, args.min_off, args.hand_back_f)
         st = board.status()
+    hand_back = "room hand-back: off" if args.hand_back_f is None else f"hand-back above {args.hand_back_f:g} °F"
     emit([f"board on {args.port}: output {st.output_mode}, compressor minimum on {args.min_on} min, "
-          f"off {args.min_off} min"])
+          f"off {args.min_off} min, {hand_back}"])
+    if args.hand_back_f is None:
+        # SET_ACTUATION always sets the limit: leaving the option out switches a limit set before off.
+        print("alm-sheet: warning: no --hand-back-f: the room hand-back is off, so the board keeps the AC "
+              "whatever the room temperature (give --hand-back-f F, e.g. comfort max + 4, to keep one)",
+              file=sys.stderr)
     return 0
 
 
@@ -370,7 +465,14 @@ def cmd_ports(args):
 
 
 def cmd_board_sim(args):
+    from ..board.client import KEY_ENV, parse_key
     from ..board.sim import run_foreground, run_room_foreground
+
+    # A malformed key is said to be malformed (the board would call it missing).
+    if args.key is not None:
+        parse_key(args.key, "--key")
+    elif args.code is not None and os.environ.get(KEY_ENV):
+        parse_key(os.environ[KEY_ENV], f"${KEY_ENV}")
 
     if args.room:
         room, tz = room_from_args(args)
@@ -431,6 +533,11 @@ def _link_options(p, login=True):
         p.add_argument("--key", help="pairing key, 32 hex digits (default $ALM_SHEET_BOARD_KEY)")
 
 
+def _tz_option(p):
+    p.add_argument("--tz", help="set the board's clock to now in this time zone, e.g. America/Chicago (default: "
+                                "keep the board's clock when it is set, else the PC's local zone)")
+
+
 def register(subparsers):
     p = subparsers.add_parser("push", help="send the workbook's elastic schedule to the board and verify it")
     p.add_argument("workbook", nargs="?", help="optimized workbook (its level_elastic output)")
@@ -444,6 +551,8 @@ def register(subparsers):
     p.add_argument("--hours", type=int, metavar="N", help="how many hours to send, 1..48 (default: up to 48)")
     p.add_argument("--start-hour", type=int, help="hour of day of the first level (default: now)")
     p.add_argument("--no-activate", action="store_true", help="load only; leave the board's mode as it is")
+    p.add_argument("--tz", help="time zone of the board's clock for --levels or a workbook without a timezone "
+                                "(default: the workbook's timezone Input, else the PC's local zone)")
     _link_options(p)
     p.set_defaults(func=cmd_push)
 
@@ -456,6 +565,7 @@ def register(subparsers):
     q = sub.add_parser("mode", help="switch between default (AC thermostat) and optimized")
     q.add_argument("mode", choices=["default", "optimized"],
                    help="default: the AC's own thermostat; optimized: the loaded schedule")
+    _tz_option(q)
     _link_options(q)
     q.set_defaults(func=cmd_mode)
     q = sub.add_parser("set-code", help="change the activation code stored in the board's EEPROM")
@@ -464,6 +574,7 @@ def register(subparsers):
     q.set_defaults(func=cmd_set_code)
     q = sub.add_parser("set-level", help="drive the AC at one level (0..20) for the current hour")
     q.add_argument("level", type=int, metavar="LEVEL", help="power level 0..20 (20 = Pmax)")
+    _tz_option(q)
     _link_options(q)
     q.set_defaults(func=cmd_set_level)
     q = sub.add_parser("actuation", help="output mode (relay: single-stage, pwm: 0-10 V) and compressor "

@@ -26,6 +26,7 @@ def push_levels(cfg: RunConfig, levels, hour: dt.datetime, clock, stop, events):
     """Push with retries and backoff; returns (board Status, None) or (None, StepFailure) with
     the failure reported in ``events``."""
     from ..board.client import BoardClient, BoardError, WrongCodeError
+    from ..board.clock import board_time
 
     factory = cfg.board_client or (lambda port: BoardClient(port, timeout=cfg.board_timeout_s,
                                                             retries=cfg.board_retries))
@@ -37,7 +38,7 @@ def push_levels(cfg: RunConfig, levels, hour: dt.datetime, clock, stop, events):
             errors.append("stopped before the next retry")
             break
         # Later attempts happen later in the hour: sync the board to the time it really is.
-        now_local = max(clock.now().astimezone(UTC), hour).astimezone(cfg.tz).replace(tzinfo=None)
+        now_local = board_time(cfg.tz, max(clock.now().astimezone(UTC), hour))
         try:
             with factory(cfg.port) as board:
                 return board.push_schedule(levels, start_hour=local.hour, code=cfg.code, now=now_local), None
