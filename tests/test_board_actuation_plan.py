@@ -384,7 +384,7 @@ def test_push_says_what_the_board_runs_with_the_workbooks_settings_and_warns_whe
         assert code == 0, err
         assert ("the board runs 0.00 h of full power of the 1.80 h planned (relay output; compressor minimum on "
                 "10 / off 5 min, the workbook's: set the board the same with 'alm-sheet board actuation')") in out
-        assert "warning" not in err
+        assert "the board's output is" not in err  # (--start-hour 0 may warn of the link timeout)
 
 
 def test_run_accounts_the_output_the_board_reports_and_says_when_the_settings_differ(tmp_path):

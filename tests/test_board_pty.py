@@ -4,6 +4,7 @@ alm_sheet pyserial code and CLI (push, status, wrong code, mode, fail-safe)."""
 import datetime as dt
 import subprocess
 import sys
+from zoneinfo import ZoneInfo
 
 import pytest
 import serial
@@ -35,7 +36,7 @@ def test_push_from_optimized_workbook_lights_the_leds(tmp_path, vboard, capsys):
     from alm_sheet.workbook import read_levels
 
     levels = read_levels(done)
-    hour = dt.datetime.now().hour
+    hour = dt.datetime.now(ZoneInfo("America/Chicago")).hour  # the template's timezone: the board clock's zone
     rc, out, err = run_cli(capsys, "push", done, "--port", vboard.port, "--code", CODE)
     assert rc == 0, err
     assert "read back and verified" in out

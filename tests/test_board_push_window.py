@@ -6,6 +6,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from zoneinfo import ZoneInfo
 
 import pytest
 
@@ -15,6 +16,7 @@ from alm_sheet.workbook import read_named_values
 
 SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 CODE = 4321
+SAMPLE_TZ = ZoneInfo("America/Chicago")  # the samples' timezone Input: push sets the board clock in it
 
 
 @pytest.fixture(scope="module")
@@ -63,9 +65,9 @@ def test_long_plan_pushes_a_window_and_names_it(week_books, vboard, run_cli):
 def _at_one_hour(run):
     """(hour of day, run()) for a run that began and ended in the same clock hour."""
     while True:
-        before = dt.datetime.now().hour
+        before = dt.datetime.now(SAMPLE_TZ).hour
         result = run()
-        if dt.datetime.now().hour == before:
+        if dt.datetime.now(SAMPLE_TZ).hour == before:
             return before, result
 
 

@@ -6,6 +6,7 @@ h mod 24 as the hour of day; and push --from-hour K keeps row K's hour of day.""
 import datetime as dt
 import shutil
 from pathlib import Path
+from zoneinfo import ZoneInfo
 
 import numpy as np
 import openpyxl
@@ -18,6 +19,7 @@ from alm_sheet.workbook import read_named_values
 
 HOT = Path(__file__).resolve().parents[1] / "samples" / "ercot_houston_2023-08-15_hot.xlsx"
 CODE = 4321
+SAMPLE_TZ = ZoneInfo("America/Chicago")  # the samples' timezone Input: push sets the board clock in it
 
 
 @pytest.fixture
@@ -28,9 +30,9 @@ def vboard():
 
 def _at_one_hour(run):
     while True:
-        before = dt.datetime.now().hour
+        before = dt.datetime.now(SAMPLE_TZ).hour
         result = run()
-        if dt.datetime.now().hour == before:
+        if dt.datetime.now(SAMPLE_TZ).hour == before:
             return before, result
 
 
@@ -107,7 +109,7 @@ def test_from_hour_keeps_the_tables_hour_of_day(tmp_path, vboard, run_cli):
     with BoardClient(vboard.port) as board:
         assert board.read_schedule() == (first, levels[first:8])
     hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE,
-                                                          "--from-hour", 20 if dt.datetime.now().hour < 12 else 2,
+                                                          "--from-hour", 20 if dt.datetime.now(SAMPLE_TZ).hour < 12 else 2,
                                                           "--hours", 2))
     # Rows that do not include now's hour of day cannot run now: said, not silently shifted.
     assert code == 2 and "--no-activate" in err and "--start-hour" in err and err.count("\n") == 1
