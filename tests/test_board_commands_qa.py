@@ -314,3 +314,29 @@ def test_board_md_without_hardware_block_runs_as_written(tmp_path):
     finally:
         proc.terminate()
         proc.wait(10)
+
+
+# ------------------------------------------------------------------ QA 19: docs/run.md's example lines
+
+def test_run_md_example_lines_are_what_run_and_run_report_print(tmp_path, vboard, run_cli):
+    """The sample day's 15:00..17:00 on the simulated clock (the command docs/run.md names)."""
+    import shutil
+
+    text = (ROOT / "docs" / "run.md").read_text(encoding="utf-8")
+    text = re.sub(r"\n\s*", " ", text)  # wrapped lines joined
+    book = tmp_path / "hot.xlsx"
+    shutil.copy(SAMPLES / "ercot_houston_2023-08-15_hot.xlsx", book)
+    book.chmod(0o644)
+    code, out, err = run_cli("run", "--settings", book, "--prices",
+                             SAMPLES / "prices" / "ercot_hubs_DA_RT_hourly_2020-2024_JunSep.csv",
+                             "--location", "HB_HOUSTON", "--port", vboard.port, "--code", CODE, "--clock", "sim",
+                             "--start", "2023-08-15T15:00", "--steps", 3, "--log", tmp_path / "r.sqlite")
+    assert code == 0, err
+    hour_16 = next(line for line in out.splitlines() if line.startswith("2023-08-15 16:00-05:00"))
+    assert f"`{hour_16}`" in text
+    code, out, err = run_cli("run-report", tmp_path / "r.sqlite", "-o", tmp_path / "run.xlsx")
+    assert code == 0, err
+    wrote = out.strip().splitlines()[-1].replace(str(tmp_path / "run.xlsx"), "run.xlsx")
+    assert f"`{wrote}`" in text
+    headline = wrote.split(", ", 2)[2]  # 'cost settled + estimated ...'
+    assert f"`{headline}`" in text
