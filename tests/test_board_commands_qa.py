@@ -16,7 +16,6 @@ from pathlib import Path
 from zoneinfo import ZoneInfo
 
 import pytest
-import serial
 
 from alm_sheet.board import BoardClient
 from alm_sheet.board.sim import VirtualBoard
