@@ -95,7 +95,7 @@ def _starts_line(now, start, count, st):
     # The board hands the AC back at its link timeout, and a waiting plan never starts after that.
     return text, (f"the board's link timeout ({st.timeout_min} min) hands the AC back to its thermostat "
                   f"before the plan starts at {start:02d}:00 (in {_minutes(wait_min)}) unless you push again "
-                  f"within {st.timeout_min} min (e.g. every hour from cron); --start-hour {now.hour} runs it from now")
+                  f"within {st.timeout_min} min (e.g. every hour from cron)")
 
 
 def _minutes(n):
