@@ -217,36 +217,54 @@ def test_the_lockout_message_carries_the_seconds_left(vboard, run_cli):
 
 # ------------------------------------------------------------------ QA 21: a push cut off after its LOAD
 
-class _KillAfterLoad:
-    """The real pty of a virtual board, which is killed (SIGKILL) as soon as the LOAD frame has
-    gone out and been answered: the read-back that follows finds the port gone."""
+class _CutAfterLoad:
+    """The real pty of a virtual board, cut once the LOAD frame has gone out and been answered:
+    ``kill``: the board is killed (SIGKILL) just before (``"write"``) or just after (``"read"``)
+    the read-back's READ frame goes out, so the write or the read finds the port gone;
+    ``"silent"``: every later frame is lost on the line (the board never answers again)."""
 
-    def __init__(self, ser, vb):
-        self.ser, self.vb, self.loaded = ser, vb, False
+    def __init__(self, ser, vb, how):
+        self.ser, self.vb, self.how, self.loaded = ser, vb, how, False
         self.name = ser.name
 
+    def _kill(self):
+        self.vb.proc.kill()
+        self.vb.proc.wait()
+        time.sleep(0.1)
+
     def write(self, data):
-        if len(data) > 5 and data[5] == 0x06 and self.loaded:  # READ after LOAD: pull the plug
-            self.vb.proc.kill()
-            self.vb.proc.wait()
-            time.sleep(0.1)
+        read = len(data) > 5 and data[5] == 0x06
+        if self.loaded and self.how == "silent":
+            return len(data)
+        if read and self.loaded and self.how == "write":
+            self._kill()
         self.loaded = self.loaded or (len(data) > 5 and data[5] == 0x05)
+        self.pending = read and self.loaded and self.how == "read"
         return self.ser.write(data)
+
+    def flush(self):
+        self.ser.flush()
+        if getattr(self, "pending", False):  # the READ is on the wire: the reply never comes
+            self.pending = False
+            self._kill()
 
     def __getattr__(self, name):
         return getattr(self.ser, name)
 
 
-def test_a_push_cut_off_after_the_load_says_the_board_may_hold_the_plan(monkeypatch, run_cli):
+@pytest.mark.parametrize("how", ["write", "read", "silent"])
+def test_a_push_cut_off_after_the_load_says_the_board_may_hold_the_plan(how, monkeypatch, run_cli):
     import alm_sheet.board.client as client
 
     real_open = client._open_port
     with VirtualBoard(code=CODE) as vb:
-        monkeypatch.setattr(client, "_open_port", lambda url, timeout: _KillAfterLoad(real_open(url, timeout), vb))
-        code, out, err = run_cli("push", "--levels", ",".join(["17"] * 48), "--port", vb.port, "--code", CODE)
+        monkeypatch.setattr(client, "_open_port", lambda url, timeout: _CutAfterLoad(real_open(url, timeout), vb, how))
+        code, out, err = run_cli("push", "--levels", ",".join(["17"] * 48), "--port", vb.port, "--code", CODE,
+                                 "--timeout", "0.05", "--retries", "0")
     assert code == 5
-    assert "the board may already hold the new plan; push again to be sure" in err
-    assert "readiness to read" not in err and "returned no data" not in err
+    assert err.strip().endswith("the board may already hold the new plan; push again to be sure"), err
+    assert ("no reply" if how == "silent" else "lost the port") in err
+    assert "readiness to read" not in err and "returned no data" not in err and "Errno" not in err
     assert len(err.strip().splitlines()) == 1
 
 

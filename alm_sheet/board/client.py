@@ -150,7 +150,7 @@ class BoardClient:
                 return None
             try:
                 data = self.ser.read(max(1, getattr(self.ser, "in_waiting", 0) or 1))
-            except serial.SerialException:
+            except (serial.SerialException, *_TTY_ERRORS):  # in_waiting on a closed pty: OSError (EIO)
                 raise PortError(_lost(self.url)) from None
             if not data:
                 continue
