@@ -331,10 +331,8 @@ class Status:
             return f"{plan}, waiting to start"
         if self.hours_left:
             return f"{plan}, index {self.index}, {self.hours_left} h left"
-        end = (self.start_hour + self.count) % 24
-        # The board reports the index in one byte: hours since the end only while it fits.
-        ago = f", {self.index - self.count} h ago" if self.count < self.index < 255 else ""
-        return f"{plan}, over (ended at {end:02d}:00{ago})"
+        # (The index is one byte that wraps after 255 h, so how long ago is not said.)
+        return f"{plan}, over (ended at {(self.start_hour + self.count) % 24:02d}:00)"
 
     def lines(self) -> list:
         reason = "" if self.mode == "optimized" else f" (why: {self.default_reason})"
