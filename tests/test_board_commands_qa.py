@@ -357,3 +357,19 @@ def test_run_md_example_lines_are_what_run_and_run_report_print(tmp_path, vboard
     assert f"`{wrote}`" in text
     headline = wrote.split(", ", 2)[2]  # 'cost settled + estimated ...'
     assert f"`{headline}`" in text
+
+
+def test_push_refuses_a_workbook_whose_timezone_is_unknown(tmp_path, chicago_book, run_cli):
+    import shutil
+
+    import openpyxl
+
+    book = tmp_path / "central.xlsx"
+    shutil.copy(chicago_book, book)
+    wb = openpyxl.load_workbook(book)
+    sheet, cell = next(iter(wb.defined_names["timezone"].destinations))
+    wb[sheet][cell.replace("$", "")] = "Central"
+    wb.save(book)
+    code, out, err = run_cli("push", book, "--port", "/dev/nonexistent", "--code", CODE)
+    assert code == 2, err
+    assert "Inputs!B" in err and "(timezone): " in err and "'Central'" in err and "America/Chicago" in err

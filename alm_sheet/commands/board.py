@@ -60,11 +60,12 @@ def workbook_zone(store, label, tz_option=None):
     """(zone, why) of the board clock for a push of this workbook: its Inputs ``timezone`` (the
     zone of its hours, which ``run`` uses too), else ``tz_option`` (--tz), else the PC's (None)."""
     from ..board.clock import parse_zone
-    from ..sheetio import read_settings
+    from ..sheetio import _cell, parse_ref, read_settings
 
     name = read_settings(store)[1]
     if name:
-        zone = parse_zone(name, f"{label}: timezone")
+        ref = parse_ref(store.name_ref("timezone") or "")
+        zone = parse_zone(name, _cell(store, ref[0], ref[1], ref[2], "timezone") if ref else f"{label}: timezone")
         if tz_option is not None and tz_option.key != zone.key:
             raise InputError(f"{tz_option.key}, but the workbook's hours are in {zone.key} (its timezone Input): "
                              "leave --tz out, or change the workbook's timezone", where="--tz")
