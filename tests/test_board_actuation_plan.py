@@ -389,7 +389,7 @@ def test_push_says_what_the_board_runs_with_its_own_settings_and_warns_when_the_
         assert code == 0, err
         assert ("the board runs 0.00 h of full power of the 1.80 h planned (relay output; compressor minimum on "
                 "10 / off 5 min, the board's)") in out
-        assert "warning" not in err
+        assert "the board runs relay" not in err  # no mismatch warning (--start-hour 0 may warn of the link timeout)
 
 
 def test_push_against_a_board_set_to_7_9_warns_naming_both_and_accounts_the_boards(tmp_path, run_cli):
@@ -424,7 +424,7 @@ def test_push_against_a_board_set_to_7_9_warns_naming_both_and_accounts_the_boar
         code, out, err = run_cli("board", "status", "--port", vb.port)
         assert f"minimum on 3 min, off 5 min; room hand-back above {limit_f:.1f} °F" in out
         code, out, err = run_cli("push", book, "--port", vb.port, "--code", "4321", "--start-hour", 0)
-        assert code == 0 and "warning" not in err
+        assert code == 0 and "the board runs relay" not in err  # no mismatch warning left
         assert "the board runs 1.20 h of full power of the 1.20 h planned" in out
 
 
