@@ -175,6 +175,38 @@ def test_actuation_keeps_the_boards_hand_back_limit_unless_told_and_warns_when_i
     assert len(err.strip().splitlines()) == 1 and "warning" in err and "--hand-back-f" in err
 
 
+class _WarmRoom:
+    """A room sensor reading a steady 78 °F (the board is real, only its sensor input is fixed)."""
+
+    def advance(self, seconds, power_fraction):
+        pass
+
+    def read_f(self):
+        return 78.0
+
+
+def test_push_warns_when_the_board_has_a_room_sensor_but_no_hand_back_limit(chicago_book, run_cli):
+    """The issue's high-temperature override: a board with a sensor and no limit would keep the
+    thermostat out however warm the room gets; push says so with the command that sets one (the
+    workbook's comfort top + 4 °F) and is quiet once a limit is set."""
+    with VirtualBoard(code=CODE, room=_WarmRoom()) as vb:
+        for _ in range(50):  # until the board has averaged the sensor's first readings
+            if "no sensor" not in run_cli("board", "status", "--port", vb.port)[1]:
+                break
+            time.sleep(0.1)
+        code, out, err = run_cli("push", chicago_book, "--port", vb.port, "--code", CODE)
+        assert code == 0, err
+        assert re.search(r"the board has a room sensor \(7[78]\.\d °F\) but no hand-back limit", err), err
+        command = err.split("set one with '")[1].split("'")[0]
+        assert command == f"alm-sheet board actuation relay --hand-back-f 79 --port {vb.port}"
+        assert run_cli(*shlex.split(command)[1:], "--code", CODE)[0] == 0
+        code, out, err = run_cli("push", chicago_book, "--port", vb.port, "--code", CODE)
+        assert code == 0 and "hand-back" not in err, err
+    with VirtualBoard(code=CODE) as vb:  # no sensor: nothing to set
+        code, out, err = run_cli("push", chicago_book, "--port", vb.port, "--code", CODE)
+        assert code == 0 and "hand-back" not in err, err
+
+
 @pytest.mark.parametrize("option, value, message", [
     ("--min-on", "0", "--min-on: 0 min is outside 1..15"),
     ("--min-off", "16", "--min-off: 16 min is outside 1..15"),

@@ -325,6 +325,14 @@ def cmd_push(args):
         print(f"alm-sheet: warning: the board runs {differs.board} but the workbook's Inputs (board_output, "
               f"min_on_min, min_off_min) say {differs.settings}: its Results account the workbook's; set the board "
               f"with '{differs.command}' (or the workbook's Inputs to the board's: {differs.inputs})", file=sys.stderr)
+    if st.room_temp_f is not None and getattr(st, "hand_back_adc", None) == 0:
+        # A sensor is fitted but nothing hands the AC back if the plan leaves the room too warm.
+        top = float(settings.comfort_max_f) if settings is not None else None
+        hint = f"{top + 4:g}" if top is not None else "F (e.g. the comfort band's top + 4)"
+        print(f"alm-sheet: warning: the board has a room sensor ({st.room_temp_f:.1f} °F) but no hand-back "
+              f"limit, so a plan that leaves the room too warm keeps the thermostat out; set one with "
+              f"'alm-sheet board actuation {st.output_mode} --hand-back-f {hint} --port {args.port}'",
+              file=sys.stderr)
     if note:
         print(f"alm-sheet: note: {note}", file=sys.stderr)
     if late:
