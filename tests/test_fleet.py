@@ -1,5 +1,5 @@
 """The fleet: FLEET.csv rows, the Dask engine on a real scheduler + workers on 127.0.0.1, a
-worker killed mid-run, the ADMM cap against the joint LP, and the outputs' columns and names."""
+worker killed mid-run, the cap on the CLI and the cluster, and the outputs' columns and names."""
 
 import csv
 import json
@@ -148,45 +148,7 @@ def test_outputs_columns_names_and_the_model_with_beta_and_g(tmp_path, run_cli):
 
 # --------------------------------------------------------------------------- the cap
 
-def _twenty_home_days():
-    from alm_sheet.fleet.coordinate import HomeDay
-    from alm_sheet.fleet.homes import read_fleet
-    from alm_sheet.fleet.series import load_location
-    from alm_sheet.fleet.simulate import comfort, driving_temperature
-
-    homes = read_fleet(SAMPLE).homes[:20]
-    series = {loc: load_location([PRICES], WEATHER, loc, None, "2023-08-15", 1) for loc in ("HB_HOUSTON", "HB_NORTH")}
-    days = []
-    for h in homes:
-        s = series[h.location]
-        cmin, cmax = comfort(h, 24)
-        days.append(HomeDay(h.settings, s.price_da, driving_temperature(h, s), cmin, cmax, h.settings.t_initial_f,
-                            None))
-    return days
-
-
-def test_coordination_equals_the_joint_lp_on_20_homes():
-    from alm_sheet.fleet.coordinate import DEFAULT_TOL, coordinate_day, joint_day_lp, objective_of, steps_chunk
-
-    days = _twenty_home_days()
-    plain = steps_chunk(days, 0.0, None)
-    cap = 0.8 * plain.sum(axis=0).max()  # binds in the afternoon
-    out = coordinate_day(lambda rho, t: steps_chunk(days, rho, t), 20, 24, cap,
-                         float(np.mean([d.price_per_mwh.mean() for d in days])))
-    joint_power, joint_objective, joint_price = joint_day_lp(days, cap)
-    assert out.converged and 0 < out.iterations < 500
-    agg = out.power_kw.sum(axis=0)
-    assert agg.max() <= cap * (1 + DEFAULT_TOL)
-    assert plain.sum(axis=0).max() > cap * 1.2  # it had something to do
-    # Same optimum as the one big LP, within the tolerance.
-    assert objective_of(days, joint_power) == pytest.approx(joint_objective, rel=1e-9)
-    assert objective_of(days, out.power_kw) == pytest.approx(joint_objective, rel=DEFAULT_TOL)
-    assert np.abs(agg - joint_power.sum(axis=0)).max() <= 0.1 * cap  # the same hours carry the load
-    # The shadow price is paid only in hours where the joint LP's cap binds too (LP duals of
-    # degenerate hours are not unique, so their values are not compared).
-    priced = out.cap_price_per_mwh > 0
-    assert priced.any() and (joint_power.sum(axis=0)[priced] >= cap * (1 - 1e-6)).all()
-    assert (joint_price[priced] > 0).all()
+# The cap against the joint LP (cost, shadow prices, too-tight caps): tests/test_fleet_coordination.py.
 
 
 def test_cap_through_the_cli_keeps_the_aggregate_under_it(tmp_path, run_cli):
@@ -205,7 +167,7 @@ def test_cap_through_the_cli_keeps_the_aggregate_under_it(tmp_path, run_cli):
     assert max(capped["load_program_kw"]) <= cap * 1.001
     assert capped["load_baseline_kw"] == free["load_baseline_kw"]
     assert max(capped["cap_price_per_mwh"]) > 0
-    assert "ADMM iterations" in out and "coordination costs" in out
+    assert "price rounds" in out and "coordination costs" in out
     rows = homes_rows(tmp_path / "cap_homes.csv")
     assert sum(float(r["cost_program_usd"]) for r in rows) >= sum(float(r["cost_uncoordinated_usd"]) for r in rows)
 

@@ -10,6 +10,15 @@ from ..errors import InputError
 from ..solvers import SOLVER_CHOICES
 
 
+COMFORT_GIVEN_UP_F_H = 0.01  # °F·h the cap may add over the fleet before it is "held by leaving comfort"
+
+
+def _usd(value):
+    """$1,234.56, −$434.52, $0.0034: cents-sized amounts keep 4 decimals."""
+    sign = "-" if value < 0 else ""
+    return f"{sign}${abs(value):,.4f}" if abs(value) < 1 else f"{sign}${abs(value):,.2f}"
+
+
 def register(subparsers):
     from ..fleet.coordinate import DEFAULT_MAX_ITER, DEFAULT_TOL
     from ..fleet.run import DEFAULT_CHUNK_SIZE
@@ -28,11 +37,12 @@ def register(subparsers):
     p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto",
                    help="back-end of the day-ahead LPs (auto: HiGHS for LPs, CBC for part-load MILPs; the MPC always uses warm HiGHS)")
     p.add_argument("--fleet-peak-kw", type=float, metavar="CAP",
-                   help="keep the aggregate load at or below CAP kW in every hour (ADMM coordination)")
+                   help="keep the aggregate load at or below CAP kW in every hour (hourly prices coordinate the homes)")
     p.add_argument("--coordination-tol", type=float, default=DEFAULT_TOL,
-                   help=f"ADMM stops when both residuals are <= TOL x CAP kW (default {DEFAULT_TOL:g})")
+                   help=f"stop when the coordination cost is within TOL x itself (+ 1e-6 $ a home) of the optimum "
+                        f"(default {DEFAULT_TOL:g})")
     p.add_argument("--max-iterations", type=int, default=DEFAULT_MAX_ITER,
-                   help=f"ADMM iteration limit per day (default {DEFAULT_MAX_ITER})")
+                   help=f"price rounds per day at most (default {DEFAULT_MAX_ITER})")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this running Dask scheduler")
     where.add_argument("--workers", type=int, help="local cluster of N worker processes (default: CPU count; "
@@ -90,17 +100,23 @@ def cmd_fleet(args):
           f"program ${values['fleet_cost_program']:,.2f} ({values['fleet_savings_pct']:.1f} % saved); aggregate peak "
           f"{values['fleet_peak_baseline_kw']:,.1f} kW at {values['fleet_peak_baseline_hour']:%m-%d %H:%M} -> "
           f"{values['fleet_peak_program_kw']:,.1f} kW at {values['fleet_peak_program_hour']:%m-%d %H:%M}; "
-          f"discomfort {values['fleet_discomfort_f_h']:.2f} °F·h")
+          f"discomfort {values['fleet_discomfort_f_h']:.2f} °F·h (baseline {values['fleet_discomfort_baseline_f_h']:.2f})")
     code = 0
     if args.fleet_peak_kw is not None:
-        print(f"  cap {args.fleet_peak_kw:g} kW: {t['coordination_iterations']} ADMM iterations over "
-              f"{len(result.coordination)} day(s) (tolerance {args.coordination_tol:g} × cap), coordination costs "
-              f"${t['coordination_cost_usd']:,.2f} against the uncoordinated ${t['cost_uncoordinated_usd']:,.2f}")
+        added = t["coordination_discomfort_f_h"]
+        print(f"  cap {args.fleet_peak_kw:g} kW: {t['coordination_iterations']} price rounds over "
+              f"{len(result.coordination)} day(s) (within {_usd(t['coordination_gap_usd'])} of the optimum); "
+              f"coordination costs {_usd(t['coordination_cost_usd'])}: energy {_usd(t['coordination_energy_cost_usd'])} "
+              f"against the uncoordinated {_usd(t['cost_uncoordinated_usd'])}, discomfort {added:+,.2f} °F·h")
+        if added > COMFORT_GIVEN_UP_F_H:
+            print(f"alm-sheet: warning: the cap {args.fleet_peak_kw:g} kW is held only by leaving the comfort zones: "
+                  f"+{added:,.1f} °F·h of discomfort ({t['discomfort_uncoordinated_f_h']:,.1f} -> "
+                  f"{t['discomfort_program_f_h']:,.1f} °F·h)", file=sys.stderr)
+            code = 3
         for c in result.coordination:
             if not c["converged"]:
-                print(f"alm-sheet: day {c['day']}: the cap did not converge in {c['iterations']} iterations "
-                      f"(residual {max(c['primal_residual_kw'], c['dual_residual_kw']):.3g} kW); is it feasible?",
-                      file=sys.stderr)
+                print(f"alm-sheet: day {c['day']}: the cap did not converge in {c['iterations']} price rounds "
+                      f"(the coordination cost may be up to {_usd(c['gap_usd'])} above the optimum)", file=sys.stderr)
                 code = 4
     for row in bad:
         print(f"alm-sheet: home {row['home_id'] or '?'} not run: {row['status'][len('error: '):]}", file=sys.stderr)

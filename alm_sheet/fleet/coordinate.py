@@ -1,39 +1,52 @@
-"""The fleet peak cap: Σ_i P_i(k) ≤ CAP in every hour k, by sharing ADMM, and the joint LP.
+"""The fleet peak cap: Σ_i P_i(k) ≤ CAP in every hour k, by price-directed decomposition, and the joint LP.
 
 Each day (planned at its local midnight, as the uncoordinated day-ahead program) solves
 
     minimise   Σ_i f_i(P_i)        f_i: home i's day LP (build_lp: energy cost + discomfort penalty)
     subject to Σ_i P_i(k) ≤ CAP    for every hour k of the day
 
-without ever forming the joint problem: each home keeps its own LP, and the cap is met through
-an hourly price signal. Sharing ADMM (Boyd et al., *Distributed Optimization and Statistical
-Learning via ADMM*, 2011, §7.3), scaled form, N homes, x̄ = mean_i P_i:
+without ever forming the joint problem: each home keeps its own LP, and the cap is met through an
+hourly price signal λ(k) ($/MWh) added to every home's price. This is Dantzig–Wolfe decomposition
+(column generation; Dantzig & Wolfe 1960, Bertsimas & Tsitsiklis *Introduction to Linear
+Optimization* §6.4), the exact decomposition of an LP whose blocks are linked by a few rows:
 
-    P_i ← argmin f_i(P_i) + (ρ/2)·‖P_i − P_i^old + x̄ − z̄ + u‖²     (home i's LP + a proximal term)
-    z̄  ← min(u + x̄, CAP/N)                                           (projection on the shared cap)
-    u  ← u + x̄ − z̄
+1. every home solves its own LP at the prices ``price + λ`` (:func:`priced_step`, a plain LP:
+   a task like the uncoordinated plan) and returns its schedule P_ij and that schedule's cost
+   c_ij = f_i(P_ij) at its own prices;
+2. the client's *master* LP chooses, for each home, a convex combination of the schedules it
+   has proposed so far: ``min Σ_ij c_ij·w_ij  s.t.  Σ_ij w_ij·P_ij(k) ≤ CAP, Σ_j w_ij = 1,
+   w ≥ 0`` (a convex combination of a home's feasible schedules is feasible for it and costs at
+   most the combination, f_i being an LP);
+3. the master's duals of the cap rows are the new hourly prices λ(k) ≥ 0, the cap's shadow price.
 
-The home step is the home's own LP with ρ/2·P² added on its power columns (a convex QP, solved
-by HiGHS): one formulation, plus the coordination term. The dual ``λ(k) = ρ·u(k)`` ($ per kWh,
-reported ×1000 in $/MWh as ``cap_price_per_mwh``) is the shadow price of the cap in hour k:
-the amount by which the hour's price was raised for every home until the sum fit.
+Every round gives a certified bracket of the optimum: the master's objective U is the cost of a
+schedule that holds the cap, and the Lagrangian L(λ) = Σ_i min_P [f_i(P) + λ·P] − λ·CAP (what
+the homes just returned) is a lower bound on any schedule that holds it. It stops when the
+*duality gap* U − L ≤ ``tol`` × (coordination cost) + ``ABS_TOL_USD`` per home: the coordination
+cost (U − the uncoordinated plans' cost) is then the joint LP's within that, and λ is an optimal
+dual of the joint LP (unique wherever the joint LP's is). In practice the gap closes exactly
+(no schedule with a negative reduced cost is left) in 4–15 rounds on a binding cap, whatever the
+number of homes: the master has 24 cap rows; it grows by at most one column per home and round.
 
-Stopping (``tol``, relative to CAP, default 1e-3): the primal residual ``N·max_k|x̄ − z̄|`` (kW of
-aggregate load over the cap, or slack not yet given back) and the dual residual
-``N·max_k|Δz̄|`` (kW the cap's allocation moved in the last iteration) are both ≤ tol·CAP. ρ
-starts at mean price / (1000·CAP/N) and is adapted by residual balancing (Boyd §3.4.1: ×2 or ÷2
-when one residual is 10× the other, u rescaled). Iteration 0 is the uncoordinated plan; a day
-whose plan already fits takes 0 iterations.
+Why not ADMM (what this module did first): on these LPs each home's response to a price is
+bang-bang (a tie between hours of nearly the same price moves a whole unit), so sharing ADMM's
+primal iterates converge slowly; its kW residuals (stopping at 1e-3·CAP) stopped with the load
+just under the cap and the scaled dual u reset to 0 — a zero shadow price where the cap binds
+and a coordination cost 20× the optimum (QA round 3).
 
-Hours in which the cap cannot be met (Σ of the homes' lowest possible power > CAP: a Pmin, or a
-hard comfort zone) cannot converge; after ``max_iter`` the day is reported "not converged" with
-its residual, never silently.
+The cap's first master uses the uncoordinated schedules, which do not fit: each cap row has an
+overflow column priced at ``price_ceiling_per_mwh`` (far above what any home's comfort is worth
+per kWh: its discomfort penalty × |γ| per hour of the day), so the first prices push the homes
+down, and overflow left at the end means no schedule holds the cap at any sensible price. Hours
+whose homes' lowest possible load (p_min_kw, or what the ramp limit allows after p_initial_kw;
+:func:`lowest_load_kw`) already exceeds the cap are refused before any round
+(:class:`CapInfeasibleError`).
 
 :func:`joint_day_lp` is the same day as ONE LP (every home's build_lp stacked block-diagonally
-plus the N-home cap rows) solved directly — the reference the ADMM must equal within tolerance.
+plus the N-home cap rows) solved directly — the reference of the tests.
 
-Pure: numpy and HiGHS; the evaluation of the home steps is a callable, so the engine can run
-them on Dask workers (:mod:`alm_sheet.fleet.engine`) or in-process.
+Pure: numpy and HiGHS; the home LPs are a callable, so the engine can run them on Dask workers
+(:mod:`alm_sheet.fleet.engine`) or in-process.
 """
 
 from __future__ import annotations
@@ -46,7 +59,7 @@ from ..errors import InfeasibleError, SolverError
 from ..formulation import LinearProgram, build_lp
 from ..solvers import OPTIMAL, highs_model, highs_solution, new_highs
 
-DEFAULT_TOL = 1e-3
+DEFAULT_TOL = 1e-6  # the duality gap, relative to the coordination cost (+ ABS_TOL_USD per home)
 DEFAULT_MAX_ITER = 500
 QP_REGULARIZATION = (1e-5, 1e-4, 1e-3)  # tried in turn when a home step hits QP_ITERATION_LIMIT
 QP_ITERATION_LIMIT = 20_000  # a home step takes ~60; a limit in iterations (not seconds) stays deterministic
@@ -116,65 +129,192 @@ def steps_chunk(days, rho, targets):
     return np.array(out, dtype=float).reshape(len(days), -1)
 
 
-# --------------------------------------------------------------------------- ADMM
+# --------------------------------------------------------------------------- the priced home LP
+
+ABS_TOL_USD = 1e-6  # $ per home: the duality gap's floor (the home LPs' own precision)
+
+
+def priced_step(day: HomeDay, lam_per_mwh=None):
+    """Home ``day``'s own LP at its prices + ``lam_per_mwh`` (the cap's price per hour, $/MWh;
+    None: none). Returns (P kW per hour, f(P) $: the schedule's energy cost at the home's own
+    prices + its discomfort penalty — the LP's objective without λ)."""
+    lp = day.lp()
+    cols = lp.cols.power
+    own_cost = lp.cost.copy()
+    if lam_per_mwh is not None:
+        lp.cost[cols] = lp.cost[cols] + np.asarray(lam_per_mwh, dtype=float) / 1000.0
+    h = new_highs()
+    h.passModel(highs_model(lp))
+    h.run()
+    solution = highs_solution(h, lp)
+    if solution.status != OPTIMAL:
+        if solution.status == "Infeasible":
+            raise InfeasibleError("the comfort zone cannot be kept (comfort_mode is 'hard')")
+        raise SolverError(f"HiGHS ended with status {solution.status} in a coordination step")
+    power = solution.x[cols].copy()
+    power[np.abs(power) < 1e-12] = 0.0
+    return power, float(own_cost @ solution.x)
+
+
+def priced_chunk(days, lam_per_mwh=None):
+    """:func:`priced_step` of every home of a chunk: ((n_homes, hours) P kW, (n_homes,) f $).
+    A task: pure, the same bits wherever it runs."""
+    out = [priced_step(d, lam_per_mwh) for d in days]
+    power = np.array([p for p, _ in out], dtype=float).reshape(len(days), -1)
+    return power, np.array([c for _, c in out], dtype=float)
+
+
+def lowest_load_kw(day: HomeDay):
+    """The least power the home can draw in each hour of the day, kW: p_min_kw, or more where
+    the ramp limit from p_initial_kw does not let it get down that far yet. (Its LP cannot
+    go below; a hard comfort zone may need more, which only the LPs can tell.)"""
+    s = day.settings
+    n = len(day.price_per_mwh)
+    low = np.full(n, 0.0 if s.min_part_load > 0 else float(s.p_min_kw))
+    if s.ramp_kw_per_h is not None and day.p_initial_kw is not None:
+        low = np.maximum(low, float(day.p_initial_kw) - s.ramp_kw_per_h * np.arange(1, n + 1))
+    return low
+
+
+def price_ceiling_per_mwh(days):
+    """A price no home would pay to keep a kW in an hour, $/MWh: 10 × the day's hours × the
+    largest (price + penalty·|γ|). Taking 1 kW out of hour k warms the room by (1−ε)|γ|·ε^j °F
+    in the hours after, at most |γ| °F·h in all; across ramp-coupled hours at most once per hour."""
+    worth = max(float(np.max(d.price_per_mwh)) / 1000.0
+                + d.settings.discomfort_penalty_per_f_h * abs(d.settings.gamma_f_per_kw) for d in days)
+    return 1000.0 * 10.0 * len(days[0].price_per_mwh) * max(worth, 1.0)
+
+
+# --------------------------------------------------------------------------- the coordination
+
+class CapInfeasibleError(SolverError):
+    """No schedule of the homes holds the cap (exit 4): the message names the hour and the kW."""
+
 
 @dataclass
 class DayCoordination:
-    """Result of one day: powers (N × H), shadow price $/MWh per hour, how it converged."""
+    """Result of one day: powers (N × H), the cap's shadow price $/MWh per hour, how it converged.
+
+    ``cost_usd``/``cost_uncoordinated_usd``: Σ_i f_i (energy at the homes' prices + discomfort
+    penalty) of the coordinated and of the uncoordinated plans; ``gap_usd``: the certified
+    distance of ``cost_usd`` from the optimum (≥ 0); ``over_cap_kw``: load left over the cap in
+    the worst hour (0 when it is held)."""
 
     power_kw: np.ndarray
     power_uncoordinated_kw: np.ndarray
     cap_price_per_mwh: np.ndarray
     iterations: int
     converged: bool
-    primal_residual_kw: float
-    dual_residual_kw: float
-    rho_history: list = field(default_factory=list)
+    cost_usd: float
+    cost_uncoordinated_usd: float
+    gap_usd: float
+    over_cap_kw: float
+    bounds: list = field(default_factory=list)  # per round: (upper $, lower $)
+
+    @property
+    def coordination_cost_usd(self):
+        return self.cost_usd - self.cost_uncoordinated_usd
 
 
-def coordinate_day(solve_steps, n_homes: int, n_hours: int, cap_kw: float, mean_price_per_mwh: float,
-                   tol: float = DEFAULT_TOL, max_iter: int = DEFAULT_MAX_ITER, progress=None) -> DayCoordination:
-    """Sharing ADMM for one day (see module doc).
+def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol: float = DEFAULT_TOL,
+                   max_iter: int = DEFAULT_MAX_ITER, progress=None, lowest_kw=None, ceiling_per_mwh=None,
+                   hour_label=None) -> DayCoordination:
+    """Hold Σ_i P_i(k) ≤ cap_kw on one day by column generation (see the module doc).
 
-    ``solve_steps(rho, targets)`` returns the (N × H) powers of every home's step: ρ = 0 and
-    targets None for the plain LPs, else ``targets`` is the (N × H) array of P_i^old − x̄ + z̄ − u.
-    ``progress(iteration, primal_kw, dual_kw)`` is called after each iteration.
+    ``solve_priced(lam)`` returns every home's :func:`priced_step` at the hourly prices + ``lam``
+    ($/MWh; None for the uncoordinated plans): ((N × H) kW, (N,) $). ``lowest_kw``: the homes'
+    summed :func:`lowest_load_kw` (H), checked before any round; ``ceiling_per_mwh``: the
+    overflow price (:func:`price_ceiling_per_mwh`); ``hour_label(k)`` names hour k in messages.
+    ``progress(round, gap_usd)`` is called after each round. Raises :class:`CapInfeasibleError`.
     """
-    n = int(n_homes)
-    power = np.asarray(solve_steps(0.0, None), dtype=float)
-    plain = power.copy()
-    tol_kw = tol * cap_kw
-    agg = power.sum(axis=0)
-    if np.all(agg <= cap_kw + tol_kw):
-        return DayCoordination(power, plain, np.zeros(n_hours), 0, True, float(max(np.max(agg - cap_kw), 0.0)), 0.0)
-    share = cap_kw / n
-    xbar = agg / n
-    zbar = np.minimum(xbar, share)
-    u = np.zeros(n_hours)
-    rho = max(abs(mean_price_per_mwh), 1.0) / 1000.0 / max(share, 1e-6)
-    history = [rho]
-    primal = dual = np.inf
-    for it in range(1, max_iter + 1):
-        targets = power - xbar + zbar - u
-        power = np.asarray(solve_steps(rho, targets), dtype=float)
-        xbar = power.mean(axis=0)
-        z_old = zbar
-        zbar = np.minimum(u + xbar, share)
-        u = u + xbar - zbar
-        primal = float(n * np.max(np.abs(xbar - zbar)))
-        dual = float(n * np.max(np.abs(zbar - z_old)))
+    import highspy
+
+    n, hours, cap = int(n_homes), int(n_hours), float(cap_kw)
+    label = hour_label or (lambda k: f"hour {k}")
+    if lowest_kw is not None:
+        low = np.asarray(lowest_kw, dtype=float)
+        if np.any(low > cap * (1 + 1e-9)):
+            k = int(np.argmax(low - cap))
+            raise CapInfeasibleError(f"{label(k)}: the homes' lowest possible load is {low[k]:,.4g} kW > cap "
+                                     f"{cap:,.4g} kW (their p_min_kw, or what their ramp limit allows); no "
+                                     f"schedule can hold it")
+    power, cost = (np.asarray(a, dtype=float) for a in solve_priced(None))
+    plain, plain_cost = power.copy(), float(cost.sum())
+    if np.all(power.sum(axis=0) <= cap * (1 + 1e-9)):
+        return DayCoordination(power, plain, np.zeros(hours), 0, True, plain_cost, plain_cost, 0.0, 0.0)
+    ceiling = float(ceiling_per_mwh) if ceiling_per_mwh is not None else 1e9
+    inf = highspy.kHighsInf
+    master = new_highs()
+    none_i, none_f = np.zeros(0, dtype=np.int32), np.zeros(0)
+    master.addRows(hours, np.full(hours, -inf), np.full(hours, cap), 0, none_i, none_i, none_f)  # the cap
+    master.addRows(n, np.ones(n), np.ones(n), 0, none_i, none_i, none_f)  # Σ_j w_ij = 1
+    k_rows = np.arange(hours, dtype=np.int32)
+    master.addCols(hours, np.full(hours, ceiling / 1000.0), np.zeros(hours), np.full(hours, inf), hours,
+                   k_rows, k_rows, -np.ones(hours))  # overflow kW over the cap, at the ceiling price
+    owner, schedules, costs = [], [], []
+
+    def add(homes, p, c):
+        m = len(homes)
+        index = np.concatenate([np.tile(k_rows, (m, 1)), (hours + np.asarray(homes))[:, None]], axis=1)
+        value = np.concatenate([p, np.ones((m, 1))], axis=1)
+        master.addCols(m, c, np.zeros(m), np.full(m, inf), index.size,
+                       (np.arange(m) * (hours + 1)).astype(np.int32), index.ravel().astype(np.int32), value.ravel())
+        owner.extend(int(i) for i in homes)
+        schedules.extend(p)
+        costs.extend(c)
+
+    add(np.arange(n), power, cost)
+    bounds = []
+    converged, gap, iterations = False, np.inf, 0
+    while True:
+        master.run()
+        if master.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            raise SolverError(f"the coordination's master LP ended with status "
+                              f"{master.modelStatusToString(master.getModelStatus())}")
+        solution = master.getSolution()
+        upper = float(master.getInfo().objective_function_value)
+        row_dual = np.asarray(solution.row_dual, dtype=float)
+        lam = np.maximum(-1000.0 * row_dual[:hours], 0.0)  # $/MWh; HiGHS: ≤ rows of a min have duals ≤ 0
+        mu = row_dual[hours:]
+        x = np.asarray(solution.col_value, dtype=float)
+        over = np.maximum(x[:hours], 0.0)
+        if iterations >= max_iter:
+            break
+        iterations += 1
+        power, cost = (np.asarray(a, dtype=float) for a in solve_priced(lam))
+        priced = cost + power @ lam / 1000.0  # each home's min_P f(P) + λ·P
+        lower = float(priced.sum() - lam.sum() * cap / 1000.0)
+        gap = max(upper - lower, 0.0)
+        bounds.append((upper, lower))
         if progress is not None:
-            progress(it, primal, dual)
-        if primal <= tol_kw and dual <= tol_kw:
-            return DayCoordination(power, plain, 1000.0 * rho * u, it, True, primal, dual, history)
-        # Residual balancing: a too-small ρ lets the sum overshoot, a too-large one freezes it.
-        if primal > 10 * dual:
-            rho, u = 2 * rho, u / 2
-            history.append(rho)
-        elif dual > 10 * primal:
-            rho, u = rho / 2, 2 * u
-            history.append(rho)
-    return DayCoordination(power, plain, 1000.0 * rho * u, max_iter, False, primal, dual, history)
+            progress(iterations, gap)
+        held = float(over.max()) <= 1e-9 * cap
+        if held and gap <= tol * max(upper - plain_cost, 0.0) + ABS_TOL_USD * n:
+            converged = True
+            break
+        reduced = priced - mu
+        new = np.flatnonzero(reduced < -1e-9 * np.maximum(1.0, np.abs(priced)))
+        if not len(new):
+            converged = held  # nothing cheaper left: optimal for the master with its overflow
+            break
+        add(new, power[new], cost[new])
+    # The coordinated schedules: each home's combination of its proposals (weights renormalized
+    # against the master's 1e-7 feasibility tolerance).
+    w = np.maximum(x[hours:], 0.0)
+    owner_a = np.asarray(owner)
+    total = np.bincount(owner_a, weights=w, minlength=n)
+    w = w / np.where(total > 0, total, 1.0)[owner_a]
+    coordinated = np.zeros((n, hours))
+    np.add.at(coordinated, owner_a, w[:, None] * np.asarray(schedules))
+    final_cost = float(np.dot(w, costs))
+    over_kw = float(max(coordinated.sum(axis=0).max() - cap, 0.0))
+    if not converged and over.max() > 1e-9 * cap:
+        k = int(np.argmax(over))
+        raise CapInfeasibleError(f"{label(k)}: no schedule of the homes holds the cap {cap:,.4g} kW: the load stays "
+                                 f"{over[k]:,.4g} kW over it at a price of {ceiling:,.4g} $/MWh (a home with a hard "
+                                 f"comfort zone?)")
+    return DayCoordination(coordinated, plain, lam, iterations, converged, final_cost, plain_cost,
+                           float(gap) if np.isfinite(gap) else 0.0, over_kw, bounds)
 
 
 # --------------------------------------------------------------------------- the joint LP
@@ -182,8 +322,8 @@ def coordinate_day(solve_steps, n_homes: int, n_hours: int, cap_kw: float, mean_
 def joint_day_lp(days, cap_kw: float):
     """The day of every home as ONE LP with the cap rows Σ_i P_i(k) ≤ CAP, solved by HiGHS.
 
-    Returns (power N × H, objective $, cap shadow price $/MWh per hour). The reference for the
-    ADMM (tests, and ``--coordination joint`` on small fleets).
+    ``cap_kw``: a number or one per hour. Returns (power N × H, objective $, cap shadow price
+    $/MWh per hour). The reference the coordination must equal (tests).
     """
     lps = [d.lp() for d in days]
     n_hours = lps[0].cols.n_hours
@@ -209,7 +349,8 @@ def joint_day_lp(days, cap_kw: float):
         a_row=np.concatenate(a_row).astype(np.int64), a_col=np.concatenate(a_col).astype(np.int64),
         a_val=np.concatenate(a_val).astype(float),
         row_lower=np.concatenate([lp.row_lower for lp in lps] + [np.full(n_hours, -np.inf)]),
-        row_upper=np.concatenate([lp.row_upper for lp in lps] + [np.full(n_hours, float(cap_kw))]),
+        row_upper=np.concatenate([lp.row_upper for lp in lps]
+                                 + [np.broadcast_to(np.asarray(cap_kw, dtype=float), (n_hours,))]),
         cols=VariableIndex(n_hours, slice(0, 0), slice(0, 0), None, None, None, n_cols),
         rows=RowIndex(slice(0, 0), None, None, None, None, None, n_rows),
     )

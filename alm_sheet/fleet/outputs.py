@@ -10,15 +10,16 @@
 - workbook (openpyxl, no formulas): Summary (KPIs as defined names, the peaks and their hours, a
   chart baseline peak vs program peak: the rebound), Hourly (aggregate load against price,
   chart), Savings (distribution of per-home savings, chart), Homes (the scorecard),
-  Coordination (per day: iterations, residuals) with a cap.
+  Coordination (per day: rounds, duality gap, cost) with a cap.
 
 Defined names (workbook scope): ``fleet_homes``, ``fleet_homes_failed``, ``fleet_home_days``,
 ``fleet_cost_baseline``, ``fleet_cost_program``, ``fleet_savings_pct``, ``fleet_energy_baseline_kwh``,
 ``fleet_energy_program_kwh``, ``fleet_peak_baseline_kw``, ``fleet_peak_baseline_hour``,
 ``fleet_peak_program_kw``, ``fleet_peak_program_hour``, ``fleet_discomfort_f_h``,
 ``fleet_discomfort_baseline_f_h``; with a cap ``fleet_peak_cap_kw``, ``fleet_cost_uncoordinated``,
-``fleet_coordination_cost``, ``fleet_peak_uncoordinated_kw``, ``fleet_coordination_iterations``,
-``fleet_coordination_tol``; per hour ``fleet_hour_start``, ``fleet_price_per_mwh``,
+``fleet_coordination_cost`` (energy + penalty × discomfort added), ``fleet_coordination_energy_cost``,
+``fleet_coordination_discomfort_f_h``, ``fleet_coordination_gap``, ``fleet_peak_uncoordinated_kw``,
+``fleet_coordination_iterations``, ``fleet_coordination_tol``; per hour ``fleet_hour_start``, ``fleet_price_per_mwh``,
 ``fleet_load_baseline_kw``, ``fleet_load_program_kw`` (and ``fleet_cap_price_per_mwh``).
 """
 
@@ -149,11 +150,17 @@ def summary_values(result):
             ("fleet_peak_cap_kw", "Fleet peak cap", t["fleet_peak_cap_kw"], "kW"),
             ("fleet_peak_uncoordinated_kw", "Aggregate peak, uncoordinated program", peak_u, "kW"),
             ("fleet_cost_uncoordinated", "Cost, uncoordinated program", t["cost_uncoordinated_usd"], "$"),
-            ("fleet_coordination_cost", "Cost of coordination (program − uncoordinated)",
+            ("fleet_coordination_cost", "Cost of coordination: energy cost + discomfort penalty it adds",
              t["coordination_cost_usd"], "$"),
-            ("fleet_coordination_iterations", "ADMM iterations (all days)", t["coordination_iterations"], "iterations"),
-            ("fleet_coordination_tol", "ADMM tolerance (primal and dual residual ≤ tol·cap)", t["coordination_tol"],
-             "× cap"),
+            ("fleet_coordination_energy_cost", "Energy cost it adds (program − uncoordinated)",
+             t["coordination_energy_cost_usd"], "$"),
+            ("fleet_coordination_discomfort_f_h", "Discomfort it adds (program − uncoordinated)",
+             t["coordination_discomfort_f_h"], "°F·h"),
+            ("fleet_coordination_gap", "Coordination cost: at most this above the optimum (duality gap)",
+             t["coordination_gap_usd"], "$"),
+            ("fleet_coordination_iterations", "Price rounds (all days)", t["coordination_iterations"], "rounds"),
+            ("fleet_coordination_tol", "Tolerance: duality gap ≤ tol × coordination cost (+ 1e-6 $ per home)",
+             t["coordination_tol"], "relative"),
         ]
     return values
 
@@ -304,13 +311,14 @@ def write_workbook(result, target, info=None):
 
     if result.coordination:
         cs = wb.create_sheet("Coordination")
-        keys = ["day", "iterations", "converged", "primal_residual_kw", "dual_residual_kw", "peak_kw"]
+        keys = ["day", "iterations", "converged", "gap_usd", "coordination_cost_usd", "peak_kw"]
         cs.append([cell(cs, k, bold) for k in keys])
         for c in result.coordination:
             cs.append([cell(cs, str(c[k])) if k in ("day", "converged") else c[k] for k in keys])
         cs.append([])
-        cs.append([cell(cs, f"Sharing ADMM on Σ P(k) ≤ {result.totals['fleet_peak_cap_kw']:g} kW; stops when both "
-                            f"residuals ≤ {result.totals['coordination_tol']:g} × cap; cap_price_per_mwh (Hourly) is "
-                            f"its shadow price.")])
+        cs.append([cell(cs, f"Column generation on Σ P(k) ≤ {result.totals['fleet_peak_cap_kw']:g} kW (each home "
+                            f"its own LP at price + λ); stops when the duality gap ≤ "
+                            f"{result.totals['coordination_tol']:g} × the day's coordination cost + 1e-6 $ per home; "
+                            f"λ = cap_price_per_mwh (Hourly) is the cap's shadow price.")])
     with atomic_path(target) as tmp:
         wb.save(tmp)

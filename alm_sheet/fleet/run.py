@@ -10,8 +10,9 @@ cap, and hand the outputs what they need — with the client's memory flat in th
    so a chunk run twice (a worker lost mid-task) is stored once.
 4. The aggregate is summed from the spool in chunk order (the same bits whatever order the tasks
    completed in), one chunk in memory at a time.
-5. With a cap, each day is coordinated by :func:`.coordinate.coordinate_day` (ADMM); its home
-   steps are tasks too, and a day needs N × 24 numbers in the client.
+5. With a cap, each day is coordinated by :func:`.coordinate.coordinate_day` (price-directed
+   column generation); each round's home LPs are tasks too, and a day keeps each home's few
+   proposed schedules (N × 24 numbers a round) in the client.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..plan import hourly_cost
-from .coordinate import DEFAULT_MAX_ITER, DEFAULT_TOL, HomeDay, coordinate_day, steps_chunk
+from .coordinate import (DEFAULT_MAX_ITER, DEFAULT_TOL, HomeDay, coordinate_day, lowest_load_kw, price_ceiling_per_mwh,
+                         priced_chunk)
 from .homes import BadHome, read_fleet
 from .series import load_fleet_series
 from .simulate import STRATEGIES, comfort, discomfort, driving_temperature, failed_row, run_chunk, simulate_day
@@ -38,7 +40,7 @@ class FleetOptions:
     strategy: str = "day-ahead"
     solver: str = "highs"  # back-end of the day-ahead LPs (cbc or highs); the MPC uses its warm HiGHS
     fleet_peak_kw: Optional[float] = None
-    tol: float = DEFAULT_TOL  # ADMM stopping tolerance, relative to the cap
+    tol: float = DEFAULT_TOL  # the coordination's duality gap, relative to its cost
     max_iter: int = DEFAULT_MAX_ITER
     chunk_size: int = DEFAULT_CHUNK_SIZE
 
@@ -150,7 +152,7 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
             bad.append(BadHome(home.home_id, home.line, where, errors[key]))
         elif options.fleet_peak_kw is not None and home.settings.min_part_load > 0:
             bad.append(BadHome(home.home_id, home.line, where, "a part-load unit (min_part_load > 0, a MILP) cannot "
-                                                               "take part in the ADMM coordination of --fleet-peak-kw"))
+                                                               "take part in the coordination of --fleet-peak-kw"))
         else:
             good.append(home)
     if not good:
@@ -219,7 +221,8 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
 
 
 def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
-    """Coordinate the cap day by day (ADMM) and put the coordinated program into ``result``."""
+    """Coordinate the cap day by day (:func:`coordinate_day`) and put the coordinated program into
+    ``result``. Raises CapInfeasibleError (exit 4) for a day no schedule can hold the cap on."""
     from tqdm import tqdm
 
     options = result.options
@@ -244,18 +247,19 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
         days = [HomeDay(h.settings, prices[i][a:b], td[i][a:b], cmins[i][a:b], cmaxs[i][a:b], float(t_now[i]),
                         p_prev[i]) for i, h in enumerate(homes)]
 
-        def solve_steps(rho, targets):
-            parts = engine.map(steps_chunk, [(days[i:j], rho, None if targets is None else targets[i:j])
-                                             for i, j in spans])
-            return np.concatenate(parts, axis=0)
+        def solve_priced(lam):
+            parts = engine.map(priced_chunk, [(days[i:j], lam) for i, j in spans])
+            return np.concatenate([p for p, _ in parts], axis=0), np.concatenate([c for _, c in parts])
 
-        mean_price = float(np.mean([p[a:b].mean() for p in prices]))
-        with tqdm(desc=f"cap day {int(d) + 1}", unit="it", disable=None if progress else True) as bar:
-            out = coordinate_day(solve_steps, n_homes, b - a, cap, mean_price, options.tol, options.max_iter,
-                                 progress=lambda it, pr, du: (bar.update(), bar.set_postfix(kW=f"{max(pr, du):.3g}")))
+        lowest = np.sum([lowest_load_kw(x) for x in days], axis=0)
+        with tqdm(desc=f"cap day {int(d) + 1}", unit="round", disable=None if progress else True) as bar:
+            out = coordinate_day(solve_priced, n_homes, b - a, cap, options.tol, options.max_iter,
+                                 progress=lambda it, gap: (bar.update(), bar.set_postfix(gap=f"${gap:.3g}")),
+                                 lowest_kw=lowest, ceiling_per_mwh=price_ceiling_per_mwh(days),
+                                 hour_label=lambda k: f"{grid.hour_start[a + k]:%Y-%m-%d %H:%M}")
         result.coordination.append({"day": f"{grid.hour_start[a]:%Y-%m-%d}", "iterations": out.iterations,
-                                    "converged": out.converged, "primal_residual_kw": out.primal_residual_kw,
-                                    "dual_residual_kw": out.dual_residual_kw,
+                                    "converged": out.converged, "gap_usd": out.gap_usd,
+                                    "coordination_cost_usd": out.coordination_cost_usd,
                                     "peak_kw": float(out.power_kw.sum(axis=0).max())})
         for i, h in enumerate(homes):
             p = out.power_kw[i]
@@ -275,6 +279,7 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
     result.load_uncoordinated_kw = result.load_program_kw
     coordinated = {h.home_id: i for i, h in enumerate(homes)}
     sums = {"cost_program_usd": 0.0, "energy_program_kwh": 0.0, "discomfort_program_f_h": 0.0}
+    objective_change = 0.0  # Σ_i Δcost_i + penalty_i · Δdiscomfort_i
     for c in range(result.n_chunks):
         for row in result.spool.get(c).rows:
             i = coordinated.get(row["home_id"])
@@ -292,10 +297,19 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
             sums["cost_program_usd"] += cost
             sums["energy_program_kwh"] += float(kpi["energy"][i])
             sums["discomfort_program_f_h"] += float(kpi["discomfort"][i])
+            s = homes[i].settings
+            penalty = 0.0 if s.hard_comfort else s.discomfort_penalty_per_f_h
+            objective_change += (cost - row["cost_program_usd"]) + penalty * (float(kpi["discomfort"][i])
+                                                                             - row["discomfort_program_f_h"])
     totals.update(sums)
     result.load_program_kw = load
     result.cap_price_per_mwh = cap_price
-    totals["coordination_cost_usd"] = totals["cost_program_usd"] - totals["cost_uncoordinated_usd"]
+    # What coordination costs: the energy cost it adds (at DA prices) AND the discomfort it adds,
+    # together as the objective the homes' LPs weigh them by (energy + penalty × °F·h).
+    totals["coordination_energy_cost_usd"] = totals["cost_program_usd"] - totals["cost_uncoordinated_usd"]
+    totals["coordination_discomfort_f_h"] = totals["discomfort_program_f_h"] - totals["discomfort_uncoordinated_f_h"]
+    totals["coordination_cost_usd"] = objective_change
+    totals["coordination_gap_usd"] = float(sum(c["gap_usd"] for c in result.coordination))
     totals["fleet_peak_cap_kw"] = cap
     totals["coordination_iterations"] = int(sum(c["iterations"] for c in result.coordination))
     totals["coordination_converged"] = all(c["converged"] for c in result.coordination)
