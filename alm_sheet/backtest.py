@@ -256,6 +256,20 @@ def _hourly_by_utc(paths, location, market, tables=None):
     return out
 
 
+def _location_hint(location, tables):
+    """' (the files have A, B, ...; did you mean 'X'?)': what a wrong location could be instead."""
+    import difflib
+
+    known = sorted(set().union(*(t.locations() for t in tables.values())))
+    if not known:
+        return " (the files have no locations)"
+    case = [k for k in known if k.lower() == str(location).lower()]
+    close = case or difflib.get_close_matches(str(location).upper(), known, n=1, cutoff=0.6)
+    shown = ", ".join(known[:12]) + (f", ... ({len(known)} in all)" if len(known) > 12 else "")
+    hint = ("; locations are case-sensitive" if case else "") + (f"; did you mean {close[0]!r}?" if close else "")
+    return f" (the files have {shown}{hint})"
+
+
 def load_season(price_paths, weather_path, location: str, start, days: int, settings: Settings,
                 station: Optional[str] = None, timezone: Optional[str] = None, max_gap_h: int = 3,
                 rt_location: Optional[str] = None, comfort_profile: Optional[ComfortProfile] = None,
@@ -278,7 +292,7 @@ def load_season(price_paths, weather_path, location: str, start, days: int, sett
     rt = _hourly_by_utc(price_paths, rt_location or location, "RT", tables)
     names = ", ".join(str(p) for p in price_paths)
     if not da and not rt:
-        raise InputError(f"no prices for location {location!r}", where=names)
+        raise InputError(f"no prices for location {location!r}{_location_hint(location, tables)}", where=names)
     if station is None:
         station = DEFAULT_STATION.get(location)
     weather = read_weather(weather_path, station)

@@ -69,11 +69,58 @@ def _outputs(args):
     return target, hourly, homes
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the run is so that it unwinds as a Ctrl-C does (temp files and the
+    local cluster cleaned up, no output written)."""
+
+
+def _close_half_started_clusters():
+    """A LocalCluster interrupted while it starts is left in distributed's registry with status
+    'init'; its atexit hook would then print a 25-line AssertionError. Close what can be closed
+    and drop the rest from the registry (its worker processes end with this process)."""
+    if "distributed" not in sys.modules:
+        return
+    import contextlib
+
+    from distributed.deploy.spec import SpecCluster
+
+    for cluster in list(SpecCluster._instances):
+        with contextlib.suppress(BaseException):
+            cluster.close(timeout=5)
+        SpecCluster._instances.discard(cluster)
+
+
 def cmd_fleet(args):
+    """The fleet (see :func:`_fleet`); Ctrl-C and SIGTERM: one line, exit 130/143, nothing written."""
+    import signal
+
+    def on_term(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second SIGTERM must not cut the clean-up short
+        raise _Terminated()
+
+    try:
+        old = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread (an embedding program): its own handlers stay
+        old = None
+    try:
+        return _fleet(args)
+    except KeyboardInterrupt as exc:
+        _close_half_started_clusters()
+        term = isinstance(exc, _Terminated)
+        print(f"alm-sheet: {'terminated (SIGTERM)' if term else 'interrupted (Ctrl-C)'} before the fleet was done; "
+              f"no output written", file=sys.stderr)
+        return 143 if term else 130
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+
+
+def _fleet(args):
     from ..atomic import atomic_path
     from ..fleet.engine import make_engine
     from ..fleet.outputs import summary_values, write_hourly_file, write_scorecard_file, write_workbook
     from ..fleet.run import FleetOptions, run_fleet
+    from ..fleet.series import check_period
 
     if args.workers is not None and args.workers < 0:
         raise InputError(f"--workers must be 0 or more, got {args.workers}", where="--workers")
@@ -81,6 +128,7 @@ def cmd_fleet(args):
     options = FleetOptions(strategy=args.strategy, solver=args.solver, fleet_peak_kw=args.fleet_peak_kw,
                            tol=args.coordination_tol, max_iter=args.max_iterations,
                            chunk_size=args.chunk_size).validate()
+    check_period(args.start, args.days, args.timezone)  # before the cluster starts or any file is read
     with tempfile.TemporaryDirectory(prefix="alm-sheet-fleet-") as spool, \
             make_engine(args.scheduler, args.workers) as engine:
         result = run_fleet(args.fleet, args.prices, args.weather, args.start, args.days, options, engine, spool,

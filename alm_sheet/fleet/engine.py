@@ -20,6 +20,8 @@ import logging
 import os
 import uuid
 
+from ..errors import AlmSheetError
+
 
 class TaskFailure:
     """A task that failed for good on the cluster (its chunk's homes are reported, not lost)."""
@@ -157,10 +159,53 @@ def _preload():
     new_highs()
 
 
+class SchedulerUnreachable(AlmSheetError):
+    """The --scheduler address answers no connection (exit 5, as a price source or board link)."""
+
+    exit_code = 5
+
+
+PROBE_TIMEOUT_S = 3.0  # a scheduler on a LAN answers a TCP connect in milliseconds
+
+
+def probe_scheduler(address, timeout_s=PROBE_TIMEOUT_S):
+    """Connect to a ``tcp://HOST:PORT`` scheduler once, before Dask's client waits its 30 s:
+    a refused or silent address fails at once (SchedulerUnreachable), a malformed one is an
+    InputError. Other protocols (tls://, ucx://, ...) are left to Dask."""
+    import socket
+    from urllib.parse import urlsplit
+
+    from ..errors import InputError
+
+    text = str(address)
+    parts = urlsplit(text if "://" in text else f"tcp://{text}")
+    if parts.scheme != "tcp":
+        return
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host = port = None
+    if not host or port is None:
+        raise InputError(f"{text!r} is not tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786)", where="--scheduler")
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except socket.gaierror as exc:
+        raise SchedulerUnreachable(f"cannot reach the Dask scheduler {text}: unknown host {host!r} ({exc.strerror})",
+                                   ) from None
+    except ConnectionRefusedError:
+        raise SchedulerUnreachable(f"cannot reach the Dask scheduler {text}: connection refused (is `dask scheduler` "
+                                   f"running there, on that port?)") from None
+    except OSError as exc:  # timeout, no route
+        reason = "no answer in {:g} s".format(timeout_s) if isinstance(exc, TimeoutError) else exc.strerror or exc
+        raise SchedulerUnreachable(f"cannot reach the Dask scheduler {text}: {reason}") from None
+
+
 def make_engine(scheduler=None, workers=None):
     """``workers == 0``: in-process; else a DaskEngine (local cluster or ``scheduler``)."""
     if not scheduler and workers == 0:
         return SerialEngine()
+    if scheduler:
+        probe_scheduler(scheduler)
     try:
         import distributed  # noqa: F401
     except ImportError:
@@ -168,7 +213,14 @@ def make_engine(scheduler=None, workers=None):
 
         raise InputError("needs Dask: python3 -m pip install 'alm-sheet[fleet]' (or --workers 0 to run in this "
                          "process)", where="--scheduler" if scheduler else "--workers") from None
-    return DaskEngine(scheduler, workers)
+    if not scheduler:
+        return DaskEngine(scheduler, workers)
+    try:
+        return DaskEngine(scheduler, workers)
+    except (AlmSheetError, KeyboardInterrupt):
+        raise
+    except Exception as exc:  # noqa: BLE001 - e.g. a service that is not Dask answered: its reply is no frame
+        raise SchedulerUnreachable(f"{scheduler} answered, but not as a Dask scheduler ({type(exc).__name__})") from None
 
 
 # --------------------------------------------------------------------------- workbook batches

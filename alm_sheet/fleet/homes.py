@@ -13,8 +13,9 @@ Columns (header on line 1; order free; units in the names)::
   part load, penalty, comfort mode); every *filled* cell of the row overrides the workbook's value,
   so such a row needs only ``home_id``, ``location`` and the path (relative to FLEET.csv).
 
-A bad row (a number that is not one, ε outside (0, 1), comfort_min > comfort_max, a duplicate
-home_id, an unreadable workbook, ...) becomes a :class:`BadHome` naming the file and line; it is
+A bad row (a number that is not one, ε outside (0, 1), comfort_min > comfort_max, a room
+temperature outside 40..130 °F (``INDOOR_RANGE_F``; 5..40 is named as °C), a duplicate home_id,
+an unreadable workbook, ...) becomes a :class:`BadHome` naming the file and line; it is
 reported, never dropped, and the other homes still run. Only a file that cannot be read at all or
 lacks a required column is an :class:`~alm_sheet.errors.InputError` for the whole run.
 """
@@ -39,6 +40,11 @@ COLUMNS = ("home_id", "epsilon", "gamma_f_per_kw", "outdoor_coupling", "heat_gai
 REQUIRED = ("home_id", "location")
 REQUIRED_WITHOUT_WORKBOOK = ("epsilon", "gamma_f_per_kw", "p_max_kw", "comfort_min_f", "comfort_max_f", "t_set_f")
 DEFAULTS = {"outdoor_coupling": 1.0, "heat_gain_f": 0.0}
+# A room's temperature, °F: a row outside is a typo (200) or °C (21); the workbook's °C band
+# (alm_sheet.sheetio.CELSIUS_INDOOR, 5..40) gets the °C hint. A fleet row is refused, not
+# warned about: one home in °C would run with thousands of °F·h and skew the fleet's totals.
+INDOOR_RANGE_F = (40.0, 130.0)
+INDOOR_COLUMNS = ("comfort_min_f", "comfort_max_f", "t_set_f", "t_initial_f")
 
 
 @dataclass(frozen=True)
@@ -144,6 +150,19 @@ def read_fleet(path) -> FleetFile:
     return FleetFile(str(path), homes, bad)
 
 
+def _check_indoor(settings: Settings):
+    """ValueError for an indoor temperature outside INDOOR_RANGE_F (with a °C hint)."""
+    from ..sheetio import CELSIUS_INDOOR
+
+    lo, hi = INDOOR_RANGE_F
+    for name in INDOOR_COLUMNS:
+        value = float(getattr(settings, name))
+        if not lo <= value <= hi:
+            hint = (f": °C? The model works in °F ({value:g} °C = {value * 1.8 + 32:.1f} °F)"
+                    if CELSIUS_INDOOR[0] <= value <= CELSIUS_INDOOR[1] else "")
+            raise ValueError(f"{name} {value:g} is not a plausible room temperature ({lo:g} to {hi:g} °F){hint}")
+
+
 def _home(path: Path, lineno: int, cells: dict, books: dict) -> Home:
     values = {c: _number(cells[c], c) for c in NUMBER_COLUMNS if cells.get(c, "")}
     book = cells.get("settings_workbook", "")
@@ -171,6 +190,7 @@ def _home(path: Path, lineno: int, cells: dict, books: dict) -> Home:
         full.validate()
     except InputError as exc:
         raise ValueError(exc.message) from None
+    _check_indoor(full)
     settings = full.with_values(outdoor_coupling=1.0, heat_gain_f=0.0)
     return Home(cells["home_id"], lineno, settings, float(beta), float(gain), location,
                 cells.get("station", "") or None)

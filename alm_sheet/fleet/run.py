@@ -29,7 +29,7 @@ from ..plan import hourly_cost
 from .coordinate import (DEFAULT_MAX_ITER, DEFAULT_TOL, HomeDay, coordinate_day, lowest_load_kw, price_ceiling_per_mwh,
                          priced_chunk)
 from .homes import BadHome, read_fleet
-from .series import load_fleet_series
+from .series import check_period, load_fleet_series
 from .simulate import STRATEGIES, comfort, discomfort, driving_temperature, failed_row, run_chunk, simulate_day
 
 DEFAULT_CHUNK_SIZE = 20
@@ -140,6 +140,7 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
     import time
 
     options.validate()
+    check_period(start, days, timezone)  # an option error is the option's, not the first home's
     t_start = time.perf_counter()
     fleet = read_fleet(fleet_path)
     series, errors = load_fleet_series(fleet.homes, price_paths, weather_path, start, days, timezone)
@@ -155,6 +156,10 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
                                                                "take part in the coordination of --fleet-peak-kw"))
         else:
             good.append(home)
+    if not good and errors and not fleet.bad:  # the data, not the rows: e.g. a --start outside the files
+        reasons = list(dict.fromkeys(errors.values()))
+        more = f" (and {len(reasons) - 1} other location(s))" if len(reasons) > 1 else ""
+        raise InputError(f"no home can run: {reasons[0]}{more}")
     if not good:
         first = sorted(bad, key=lambda b: b.line)[0] if bad else None
         raise InputError(f"no home can run; the first: {first}" if first else "no homes", where=str(fleet_path))

@@ -47,6 +47,25 @@ class LocationSeries:
         return tuple(h.astimezone(dt.timezone.utc) for h in (self.hour_start[0], self.hour_start[-1])) + (self.n_hours,)
 
 
+def check_period(start, days, timezone=None):
+    """The fleet's --start/--days/--timezone, checked before any file is read (InputError
+    naming the option): start YYYY-MM-DD, days 1..366, a known IANA zone."""
+    from ..backtest import _parse_date
+    from ..settings import MAX_HOURS
+
+    _parse_date(start)
+    if not isinstance(days, int) or not 1 <= days <= MAX_HOURS // 24:
+        raise InputError(f"days must be 1..{MAX_HOURS // 24}, got {days}", where="--days")
+    if timezone:
+        from zoneinfo import ZoneInfo
+
+        try:
+            ZoneInfo(timezone)
+        except (ValueError, KeyError, OSError):
+            raise InputError(f"time zone {timezone!r} is not known (use e.g. America/Chicago)",
+                             where="--timezone") from None
+
+
 def load_location(price_paths, weather_path, location: str, station: Optional[str], start, days: int,
                   timezone: Optional[str] = None, max_gap_h: int = 3) -> LocationSeries:
     """One location's series (InputError naming the file when the data are missing)."""
