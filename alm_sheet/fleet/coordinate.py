@@ -177,12 +177,15 @@ def lowest_load_kw(day: HomeDay):
 
 
 def price_ceiling_per_mwh(days):
-    """A price no home would pay to keep a kW in an hour, $/MWh: 10 × the day's hours × the
-    largest (price + penalty·|γ|). Taking 1 kW out of hour k warms the room by (1−ε)|γ|·ε^j °F
-    in the hours after, at most |γ| °F·h in all; across ramp-coupled hours at most once per hour."""
-    worth = max(float(np.max(d.price_per_mwh)) / 1000.0
-                + d.settings.discomfort_penalty_per_f_h * abs(d.settings.gamma_f_per_kw) for d in days)
-    return 1000.0 * 10.0 * len(days[0].price_per_mwh) * max(worth, 1.0)
+    """A price above what any home's kWh in any hour is worth to it, $/MWh: 2 × the largest
+    (price + penalty·|γ|), × the day's hours if a home has a ramp limit. Taking 1 kW out of hour
+    k warms the room by (1−ε)|γ|·ε^(j−1) °F j hours later: at most |γ| °F·h in all, so at most
+    penalty·|γ| $ of discomfort (a soft zone); a ramp limit can tie the hours after it to it."""
+    hours = len(days[0].price_per_mwh)
+    worth = max((float(np.max(d.price_per_mwh)) / 1000.0
+                 + d.settings.discomfort_penalty_per_f_h * abs(d.settings.gamma_f_per_kw))
+                * (hours if d.settings.ramp_kw_per_h is not None else 1) for d in days)
+    return 1000.0 * 2.0 * max(worth, 1.0)
 
 
 # --------------------------------------------------------------------------- the coordination
@@ -245,6 +248,10 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     ceiling = float(ceiling_per_mwh) if ceiling_per_mwh is not None else 1e9
     inf = highspy.kHighsInf
     master = new_highs()
+    # HiGHS's default tolerances (1e-7), not new_highs' 1e-9: the overflow columns cost up to
+    # ~1e5 $/kW against schedules of ~1e2 $, and 1e-9 on that range made a re-solve end in an error.
+    master.setOptionValue("primal_feasibility_tolerance", 1e-7)
+    master.setOptionValue("dual_feasibility_tolerance", 1e-7)
     none_i, none_f = np.zeros(0, dtype=np.int32), np.zeros(0)
     master.addRows(hours, np.full(hours, -inf), np.full(hours, cap), 0, none_i, none_i, none_f)  # the cap
     master.addRows(n, np.ones(n), np.ones(n), 0, none_i, none_i, none_f)  # Σ_j w_ij = 1
@@ -268,6 +275,9 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     converged, gap, iterations = False, np.inf, 0
     while True:
         master.run()
+        if master.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            master.clearSolver()  # a warm start gone bad: solve this master again from scratch
+            master.run()
         if master.getModelStatus() != highspy.HighsModelStatus.kOptimal:
             raise SolverError(f"the coordination's master LP ended with status "
                               f"{master.modelStatusToString(master.getModelStatus())}")

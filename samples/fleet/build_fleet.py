@@ -10,7 +10,11 @@ Each home is drawn around published residential figures (see samples/fleet/READM
 - the unit's full-power temperature lift ΔT = −γ·Pmax ~ N(30, 4) °F clipped to 20–42 °F, so
   γ = −ΔT / Pmax (°F/kW): a bigger unit in a bigger house cools the room about as much;
 - ε ~ U(0.75, 0.93): time constants τ = −1 h / ln ε of 3.5 to 14 h (light to heavy construction);
-- β ~ U(0.80, 1.00) and g ~ U(0, 6) °F: partial outdoor coupling and internal/solar heat gains;
+- β ~ U(0.85, 1.00): the share of the envelope's heat exchange with outdoor air; the rest is with
+  the attic, the slab and the ground, which stay near T_other ~ U(78, 84) °F through a Texas
+  summer night, so g = (1 − β)·T_other + g_int, with internal and solar gains g_int ~ U(2, 6) °F.
+  (β < 1 with a small g would pull the free-running room toward β·Tout: 66 °F on an 80 °F night,
+  far below any comfort zone, which no Texas house does in August.)
 - t_set_f ∈ {72, 73, 74, 75, 76} °F, comfort zone [t_set − U(1, 3), t_set + U(1.5, 3.5)] °F;
 - t_initial_f empty (= t_set_f), station empty (the hub's usual station).
 """
@@ -34,8 +38,8 @@ def draw(n_homes, seed):
         p_max = rng.uniform(2.5, 6.0)
         lift = float(np.clip(rng.normal(30.0, 4.0), 20.0, 42.0))
         eps = rng.uniform(0.75, 0.93)
-        beta = rng.uniform(0.80, 1.00)
-        gain = rng.uniform(0.0, 6.0)
+        beta = rng.uniform(0.85, 1.00)
+        gain = (1.0 - beta) * rng.uniform(78.0, 84.0) + rng.uniform(2.0, 6.0)
         t_set = float(rng.choice([72, 73, 74, 75, 76]))
         lo = t_set - rng.uniform(1.0, 3.0)
         hi = t_set + rng.uniform(1.5, 3.5)
