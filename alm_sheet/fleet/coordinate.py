@@ -252,6 +252,7 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     # ~1e5 $/kW against schedules of ~1e2 $, and 1e-9 on that range made a re-solve end in an error.
     master.setOptionValue("primal_feasibility_tolerance", 1e-7)
     master.setOptionValue("dual_feasibility_tolerance", 1e-7)
+    master.setOptionValue("simplex_strategy", 4)  # primal: new columns leave the last basis primal feasible
     none_i, none_f = np.zeros(0, dtype=np.int32), np.zeros(0)
     master.addRows(hours, np.full(hours, -inf), np.full(hours, cap), 0, none_i, none_i, none_f)  # the cap
     master.addRows(n, np.ones(n), np.ones(n), 0, none_i, none_i, none_f)  # Σ_j w_ij = 1
