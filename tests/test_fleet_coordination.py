@@ -162,3 +162,29 @@ def test_cap_below_the_homes_lowest_load_says_so_before_iterating(data, tmp_path
     assert "2023-08-15 00:00" in err and len(err.strip().splitlines()) == 1
     assert "iteration" not in err
     assert not (tmp_path / "f.xlsx").exists()
+
+
+def test_a_cap_only_hard_comfort_zones_make_impossible_names_the_hour_and_the_kw(data):
+    """No p_min here (lowest load 0): homes whose comfort zone is hard must cool in the afternoon
+    whatever the price; the overflow left at the price ceiling is the answer, not a hang."""
+    import dataclasses
+
+    from alm_sheet.fleet.coordinate import CapInfeasibleError, coordinate_day, lowest_load_kw, price_ceiling_per_mwh
+    from alm_sheet.fleet.coordinate import priced_chunk
+
+    days = []
+    for d in home_days(data, QA20):
+        hard = dataclasses.replace(d, settings=d.settings.with_values(comfort_mode="hard",
+                                                                      comfort_max_f=d.settings.comfort_max_f + 6))
+        try:
+            priced_chunk([hard])  # keep the homes whose hard zone their unit can hold at all
+        except Exception:  # noqa: BLE001 - InfeasibleError: too small a unit for the day
+            continue
+        days.append(hard)
+    assert len(days) >= 10
+    lowest = np.sum([lowest_load_kw(d) for d in days], axis=0)
+    assert lowest.max() == 0
+    with pytest.raises(CapInfeasibleError, match=r"hour \d+: no schedule of the homes holds the cap 2 kW: the load "
+                                                 r"stays [\d.]+ kW over it at a price of"):
+        coordinate_day(lambda lam: priced_chunk(days, lam), len(days), 24, 2.0, lowest_kw=lowest,
+                       ceiling_per_mwh=price_ceiling_per_mwh(days))

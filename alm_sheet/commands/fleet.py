@@ -148,13 +148,15 @@ def _fleet(args):
           f"program ${values['fleet_cost_program']:,.2f} ({values['fleet_savings_pct']:.1f} % saved); aggregate peak "
           f"{values['fleet_peak_baseline_kw']:,.1f} kW at {values['fleet_peak_baseline_hour']:%m-%d %H:%M} -> "
           f"{values['fleet_peak_program_kw']:,.1f} kW at {values['fleet_peak_program_hour']:%m-%d %H:%M}; "
-          f"discomfort {values['fleet_discomfort_f_h']:.2f} °F·h (baseline {values['fleet_discomfort_baseline_f_h']:.2f})")
+          f"discomfort {values['fleet_discomfort_f_h']:.2f} °F·h "
+          f"(baseline {values['fleet_discomfort_baseline_f_h']:.2f})")
     code = 0
     if args.fleet_peak_kw is not None:
         added = t["coordination_discomfort_f_h"]
         print(f"  cap {args.fleet_peak_kw:g} kW: {t['coordination_iterations']} price rounds over "
               f"{len(result.coordination)} day(s) (within {_usd(t['coordination_gap_usd'])} of the optimum); "
-              f"coordination costs {_usd(t['coordination_cost_usd'])}: energy {_usd(t['coordination_energy_cost_usd'])} "
+              f"coordination costs {_usd(t['coordination_cost_usd'])}: "
+              f"energy {_usd(t['coordination_energy_cost_usd'])} "
               f"against the uncoordinated {_usd(t['cost_uncoordinated_usd'])}, discomfort {added:+,.2f} °F·h")
         if added > COMFORT_GIVEN_UP_F_H:
             print(f"alm-sheet: warning: the cap {args.fleet_peak_kw:g} kW is held only by leaving the comfort zones: "

@@ -273,7 +273,7 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
 
     add(np.arange(n), power, cost)
     bounds = []
-    converged, gap, iterations = False, np.inf, 0
+    converged, exhausted, gap, iterations = False, False, np.inf, 0
     while True:
         master.run()
         if master.getModelStatus() != highspy.HighsModelStatus.kOptimal:
@@ -306,7 +306,7 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
         reduced = priced - mu
         new = np.flatnonzero(reduced < -1e-9 * np.maximum(1.0, np.abs(priced)))
         if not len(new):
-            converged = held  # nothing cheaper left: optimal for the master with its overflow
+            converged, exhausted = held, True  # nothing cheaper left: optimal for the master with its overflow
             break
         add(new, power[new], cost[new])
     # The coordinated schedules: each home's combination of its proposals (weights renormalized
@@ -319,7 +319,7 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     np.add.at(coordinated, owner_a, w[:, None] * np.asarray(schedules))
     final_cost = float(np.dot(w, costs))
     over_kw = float(max(coordinated.sum(axis=0).max() - cap, 0.0))
-    if not converged and over.max() > 1e-9 * cap:
+    if exhausted and over.max() > 1e-9 * cap:
         k = int(np.argmax(over))
         raise CapInfeasibleError(f"{label(k)}: no schedule of the homes holds the cap {cap:,.4g} kW: the load stays "
                                  f"{over[k]:,.4g} kW over it at a price of {ceiling:,.4g} $/MWh (a home with a hard "

@@ -220,7 +220,8 @@ def make_engine(scheduler=None, workers=None):
     except (AlmSheetError, KeyboardInterrupt):
         raise
     except Exception as exc:  # noqa: BLE001 - e.g. a service that is not Dask answered: its reply is no frame
-        raise SchedulerUnreachable(f"{scheduler} answered, but not as a Dask scheduler ({type(exc).__name__})") from None
+        raise SchedulerUnreachable(f"{scheduler} answered, but not as a Dask scheduler "
+                                   f"({type(exc).__name__})") from None
 
 
 # --------------------------------------------------------------------------- workbook batches
