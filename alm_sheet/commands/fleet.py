@@ -74,15 +74,37 @@ class _Terminated(KeyboardInterrupt):
     local cluster cleaned up, no output written)."""
 
 
-def _close_half_started_clusters():
-    """A LocalCluster interrupted while it starts is left in distributed's registry with status
-    'init'; its atexit hook would then print a 25-line AssertionError. Close what can be closed
-    and drop the rest from the registry (its worker processes end with this process)."""
+def _kill_workers():
+    """Kill this process's worker processes (not multiprocessing's resource tracker, which
+    cleans up after them): one still being spawned would otherwise die printing a traceback, its
+    bootstrap's semaphore gone with this process's clean-up. They hold no result worth keeping."""
     if "distributed" not in sys.modules:
         return
     import contextlib
 
+    import psutil  # a dependency of Dask distributed
+
+    with contextlib.suppress(Exception):
+        for child in psutil.Process().children(recursive=True):
+            with contextlib.suppress(Exception):
+                if not any("resource_tracker" in part for part in child.cmdline()):
+                    child.kill()
+
+
+def _close_half_started_clusters():
+    """A LocalCluster interrupted while it starts is left in distributed's registry with status
+    'init'; its atexit hook would then print a 25-line AssertionError. Close what can be closed
+    and drop the rest from the registry."""
+    if "distributed" not in sys.modules:
+        return
+    import contextlib
+    import multiprocessing
+
     from distributed.deploy.spec import SpecCluster
+
+    for child in multiprocessing.active_children():
+        with contextlib.suppress(BaseException):
+            child.kill()
 
     for cluster in list(SpecCluster._instances):
         with contextlib.suppress(BaseException):
@@ -91,28 +113,69 @@ def _close_half_started_clusters():
 
 
 def cmd_fleet(args):
-    """The fleet (see :func:`_fleet`); Ctrl-C and SIGTERM: one line, exit 130/143, nothing written."""
+    """The fleet (see :func:`_fleet`); Ctrl-C and SIGTERM: one line, exit 130/143, nothing written.
+
+    On the signal the worker processes are killed at once (a worker still being spawned would die
+    printing a traceback once this process's clean-up removed its bootstrap semaphore), and
+    standard error is silenced until the local cluster is taken down (Dask logs the workers it
+    lost); then the one line is printed."""
+    import os
     import signal
 
-    def on_term(signum, frame):
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second SIGTERM must not cut the clean-up short
-        raise _Terminated()
+    quiet = {}
+
+    def interrupted(exc_type):
+        def handler(signum, frame):
+            for sig in (signal.SIGINT, signal.SIGTERM):  # a second signal must not cut the clean-up short
+                signal.signal(sig, signal.SIG_IGN)
+            if "fd" not in quiet:
+                sys.stderr.flush()
+                quiet["fd"] = os.dup(2)
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, 2)
+                os.close(devnull)
+            _kill_workers()
+            raise exc_type()
+        return handler
 
     try:
-        old = signal.signal(signal.SIGTERM, on_term)
+        old = {sig: signal.signal(sig, interrupted(kind))
+               for sig, kind in ((signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, _Terminated))}
     except ValueError:  # not the main thread (an embedding program): its own handlers stay
-        old = None
+        old = {}
     try:
         return _fleet(args)
     except KeyboardInterrupt as exc:
+        import gc
+        import logging
+
+        # What Dask's event loop says while it loses its half-started workers and tasks (now or
+        # when they are freed at exit) is noise after the one line: its loggers and the
+        # "Exception ignored" hook are silenced for the rest of this (ending) run.
+        for name in ("asyncio", "distributed", "tornado"):
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+        sys.unraisablehook = lambda unraisable: None
+        _kill_workers()
         _close_half_started_clusters()
         term = isinstance(exc, _Terminated)
+        del exc
+        gc.collect()  # objects the signal cut off half-made (a Dask Future) complain when freed
+        _restore_stderr(quiet)
         print(f"alm-sheet: {'terminated (SIGTERM)' if term else 'interrupted (Ctrl-C)'} before the fleet was done; "
               f"no output written", file=sys.stderr)
         return 143 if term else 130
     finally:
-        if old is not None:
-            signal.signal(signal.SIGTERM, old)
+        _restore_stderr(quiet)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _restore_stderr(quiet):
+    import os
+
+    if "fd" in quiet:
+        os.dup2(quiet["fd"], 2)
+        os.close(quiet.pop("fd"))
 
 
 def _fleet(args):
