@@ -149,7 +149,7 @@ def _start(tmp_path, data, days):
     return subprocess.Popen([sys.executable, "-m", "alm_sheet.cli", "fleet", str(SAMPLE), "--prices", str(prices),
                              "--weather", str(weather), "--start", "2023-08-14", "--days", str(days), "--workers", "1",
                              "--no-progress", "-o", str(tmp_path / "out" / "f.xlsx")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
 
 
 def _wait_for(predicate, proc, timeout_s=120):
@@ -160,15 +160,20 @@ def _wait_for(predicate, proc, timeout_s=120):
         time.sleep(0.01)
 
 
+INTERRUPTED = "alm-sheet: interrupted (Ctrl-C) before the fleet was done; no output written"
+
+
 @pytest.mark.parametrize("sig, when, code, line", [
-    (signal.SIGINT, "cluster", 130, "alm-sheet: interrupted (Ctrl-C) before the fleet was done; no output written"),
+    (signal.SIGINT, "cluster", 130, INTERRUPTED),
+    (signal.SIGINT, "group", 130, INTERRUPTED),
     (signal.SIGTERM, "cluster", 143, "alm-sheet: terminated (SIGTERM) before the fleet was done; no output written"),
     (signal.SIGTERM, "chunks", 143, "alm-sheet: terminated (SIGTERM) before the fleet was done; no output written"),
 ])
 def test_ctrl_c_and_sigterm_print_one_line_and_write_nothing(tmp_path, data, sig, when, code, line):
     """QA 3 #11: Ctrl-C while the local cluster starts printed Dask's 25-line atexit traceback;
     SIGTERM exited 143 without a word. ``cluster``: signalled as soon as the LocalCluster spawns
-    its worker process (it is starting); ``chunks``: once the first chunk result is spooled."""
+    its worker process (it is starting); ``chunks``: once the first chunk result is spooled;
+    ``group``: then, to the whole process group, workers included, as a terminal's Ctrl-C is."""
     import psutil  # a dependency of Dask distributed
 
     proc = _start(tmp_path, data, days=12)
@@ -177,7 +182,10 @@ def test_ctrl_c_and_sigterm_print_one_line_and_write_nothing(tmp_path, data, sig
         _wait_for(lambda: spools() and psutil.Process(proc.pid).children(), proc)
     else:
         _wait_for(lambda: spools() and list(spools()[0].glob("chunk_*.pkl")), proc)
-    proc.send_signal(sig)
+    if when == "group":
+        os.killpg(proc.pid, sig)
+    else:
+        proc.send_signal(sig)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == code, err
     assert err.strip().splitlines() == [line]
