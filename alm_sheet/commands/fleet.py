@@ -75,8 +75,8 @@ class _Terminated(KeyboardInterrupt):
 
 
 def _kill_workers():
-    """Kill this process's worker processes (not multiprocessing's resource tracker, which
-    cleans up after them): one still being spawned would otherwise die printing a traceback, its
+    """Kill this process's worker processes (those multiprocessing spawned; not its resource
+    tracker, which cleans up after them, nor any other child): one still being spawned would otherwise die printing a traceback, its
     bootstrap's semaphore gone with this process's clean-up. They hold no result worth keeping."""
     if "distributed" not in sys.modules:
         return
@@ -87,7 +87,8 @@ def _kill_workers():
     with contextlib.suppress(Exception):
         for child in psutil.Process().children(recursive=True):
             with contextlib.suppress(Exception):
-                if not any("resource_tracker" in part for part in child.cmdline()):
+                line = " ".join(child.cmdline())
+                if "spawn_main" in line and "resource_tracker" not in line:  # multiprocessing's workers only
                     child.kill()
 
 
