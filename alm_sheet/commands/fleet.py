@@ -10,6 +10,15 @@ from ..errors import InputError
 from ..solvers import SOLVER_CHOICES
 
 
+COMFORT_GIVEN_UP_F_H = 0.01  # °F·h the cap may add over the fleet before it is "held by leaving comfort"
+
+
+def _usd(value):
+    """$1,234.56, −$434.52, $0.0034: cents-sized amounts keep 4 decimals."""
+    sign = "-" if value < 0 else ""
+    return f"{sign}${abs(value):,.4f}" if abs(value) < 1 else f"{sign}${abs(value):,.2f}"
+
+
 def register(subparsers):
     from ..fleet.coordinate import DEFAULT_MAX_ITER, DEFAULT_TOL
     from ..fleet.run import DEFAULT_CHUNK_SIZE
@@ -28,11 +37,12 @@ def register(subparsers):
     p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto",
                    help="back-end of the day-ahead LPs (auto: HiGHS for LPs, CBC for part-load MILPs; the MPC always uses warm HiGHS)")
     p.add_argument("--fleet-peak-kw", type=float, metavar="CAP",
-                   help="keep the aggregate load at or below CAP kW in every hour (ADMM coordination)")
+                   help="keep the aggregate load at or below CAP kW in every hour (hourly prices coordinate the homes)")
     p.add_argument("--coordination-tol", type=float, default=DEFAULT_TOL,
-                   help=f"ADMM stops when both residuals are <= TOL x CAP kW (default {DEFAULT_TOL:g})")
+                   help=f"stop when the coordination cost is within TOL x itself (+ 1e-6 $ a home) of the optimum "
+                        f"(default {DEFAULT_TOL:g})")
     p.add_argument("--max-iterations", type=int, default=DEFAULT_MAX_ITER,
-                   help=f"ADMM iteration limit per day (default {DEFAULT_MAX_ITER})")
+                   help=f"price rounds per day at most (default {DEFAULT_MAX_ITER})")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this running Dask scheduler")
     where.add_argument("--workers", type=int, help="local cluster of N worker processes (default: CPU count; "
@@ -59,11 +69,122 @@ def _outputs(args):
     return target, hourly, homes
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the run is so that it unwinds as a Ctrl-C does (temp files and the
+    local cluster cleaned up, no output written)."""
+
+
+def _kill_workers():
+    """Kill this process's worker processes (those multiprocessing spawned; not its resource
+    tracker, which cleans up after them, nor any other child): one still being spawned would otherwise die printing a traceback, its
+    bootstrap's semaphore gone with this process's clean-up. They hold no result worth keeping."""
+    if "distributed" not in sys.modules:
+        return
+    import contextlib
+
+    import psutil  # a dependency of Dask distributed
+
+    with contextlib.suppress(Exception):
+        for child in psutil.Process().children(recursive=True):
+            with contextlib.suppress(Exception):
+                line = " ".join(child.cmdline())
+                if "spawn_main" in line and "resource_tracker" not in line:  # multiprocessing's workers only
+                    child.kill()
+
+
+def _close_half_started_clusters():
+    """A LocalCluster interrupted while it starts is left in distributed's registry with status
+    'init'; its atexit hook would then print a 25-line AssertionError. Close what can be closed
+    and drop the rest from the registry."""
+    if "distributed" not in sys.modules:
+        return
+    import contextlib
+    import multiprocessing
+
+    from distributed.deploy.spec import SpecCluster
+
+    for child in multiprocessing.active_children():
+        with contextlib.suppress(BaseException):
+            child.kill()
+
+    for cluster in list(SpecCluster._instances):
+        with contextlib.suppress(BaseException):
+            cluster.close(timeout=5)
+        SpecCluster._instances.discard(cluster)
+
+
 def cmd_fleet(args):
+    """The fleet (see :func:`_fleet`); Ctrl-C and SIGTERM: one line, exit 130/143, nothing written.
+
+    On the signal the worker processes are killed at once (a worker still being spawned would die
+    printing a traceback once this process's clean-up removed its bootstrap semaphore), and
+    standard error is silenced until the local cluster is taken down (Dask logs the workers it
+    lost); then the one line is printed."""
+    import os
+    import signal
+
+    quiet = {}
+
+    def interrupted(exc_type):
+        def handler(signum, frame):
+            for sig in (signal.SIGINT, signal.SIGTERM):  # a second signal must not cut the clean-up short
+                signal.signal(sig, signal.SIG_IGN)
+            if "fd" not in quiet:
+                sys.stderr.flush()
+                quiet["fd"] = os.dup(2)
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, 2)
+                os.close(devnull)
+            _kill_workers()
+            raise exc_type()
+        return handler
+
+    try:
+        old = {sig: signal.signal(sig, interrupted(kind))
+               for sig, kind in ((signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, _Terminated))}
+    except ValueError:  # not the main thread (an embedding program): its own handlers stay
+        old = {}
+    try:
+        return _fleet(args)
+    except KeyboardInterrupt as exc:
+        import gc
+        import logging
+
+        # What Dask's event loop says while it loses its half-started workers and tasks (now or
+        # when they are freed at exit) is noise after the one line: its loggers and the
+        # "Exception ignored" hook are silenced for the rest of this (ending) run.
+        for name in ("asyncio", "distributed", "tornado"):
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+        sys.unraisablehook = lambda unraisable: None
+        _kill_workers()
+        _close_half_started_clusters()
+        term = isinstance(exc, _Terminated)
+        del exc
+        gc.collect()  # objects the signal cut off half-made (a Dask Future) complain when freed
+        _restore_stderr(quiet)
+        print(f"alm-sheet: {'terminated (SIGTERM)' if term else 'interrupted (Ctrl-C)'} before the fleet was done; "
+              f"no output written", file=sys.stderr)
+        return 143 if term else 130
+    finally:
+        _restore_stderr(quiet)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _restore_stderr(quiet):
+    import os
+
+    if "fd" in quiet:
+        os.dup2(quiet["fd"], 2)
+        os.close(quiet.pop("fd"))
+
+
+def _fleet(args):
     from ..atomic import atomic_path
     from ..fleet.engine import make_engine
     from ..fleet.outputs import summary_values, write_hourly_file, write_scorecard_file, write_workbook
     from ..fleet.run import FleetOptions, run_fleet
+    from ..fleet.series import check_period
 
     if args.workers is not None and args.workers < 0:
         raise InputError(f"--workers must be 0 or more, got {args.workers}", where="--workers")
@@ -71,6 +192,7 @@ def cmd_fleet(args):
     options = FleetOptions(strategy=args.strategy, solver=args.solver, fleet_peak_kw=args.fleet_peak_kw,
                            tol=args.coordination_tol, max_iter=args.max_iterations,
                            chunk_size=args.chunk_size).validate()
+    check_period(args.start, args.days, args.timezone)  # before the cluster starts or any file is read
     with tempfile.TemporaryDirectory(prefix="alm-sheet-fleet-") as spool, \
             make_engine(args.scheduler, args.workers) as engine:
         result = run_fleet(args.fleet, args.prices, args.weather, args.start, args.days, options, engine, spool,
@@ -90,17 +212,25 @@ def cmd_fleet(args):
           f"program ${values['fleet_cost_program']:,.2f} ({values['fleet_savings_pct']:.1f} % saved); aggregate peak "
           f"{values['fleet_peak_baseline_kw']:,.1f} kW at {values['fleet_peak_baseline_hour']:%m-%d %H:%M} -> "
           f"{values['fleet_peak_program_kw']:,.1f} kW at {values['fleet_peak_program_hour']:%m-%d %H:%M}; "
-          f"discomfort {values['fleet_discomfort_f_h']:.2f} °F·h")
+          f"discomfort {values['fleet_discomfort_f_h']:.2f} °F·h "
+          f"(baseline {values['fleet_discomfort_baseline_f_h']:.2f})")
     code = 0
     if args.fleet_peak_kw is not None:
-        print(f"  cap {args.fleet_peak_kw:g} kW: {t['coordination_iterations']} ADMM iterations over "
-              f"{len(result.coordination)} day(s) (tolerance {args.coordination_tol:g} × cap), coordination costs "
-              f"${t['coordination_cost_usd']:,.2f} against the uncoordinated ${t['cost_uncoordinated_usd']:,.2f}")
+        added = t["coordination_discomfort_f_h"]
+        print(f"  cap {args.fleet_peak_kw:g} kW: {t['coordination_iterations']} price rounds over "
+              f"{len(result.coordination)} day(s) (within {_usd(t['coordination_gap_usd'])} of the optimum); "
+              f"coordination costs {_usd(t['coordination_cost_usd'])}: "
+              f"energy {_usd(t['coordination_energy_cost_usd'])} "
+              f"against the uncoordinated {_usd(t['cost_uncoordinated_usd'])}, discomfort {added:+,.2f} °F·h")
+        if added > COMFORT_GIVEN_UP_F_H:
+            print(f"alm-sheet: warning: the cap {args.fleet_peak_kw:g} kW is held only by leaving the comfort zones: "
+                  f"+{added:,.1f} °F·h of discomfort ({t['discomfort_uncoordinated_f_h']:,.1f} -> "
+                  f"{t['discomfort_program_f_h']:,.1f} °F·h)", file=sys.stderr)
+            code = 3
         for c in result.coordination:
             if not c["converged"]:
-                print(f"alm-sheet: day {c['day']}: the cap did not converge in {c['iterations']} iterations "
-                      f"(residual {max(c['primal_residual_kw'], c['dual_residual_kw']):.3g} kW); is it feasible?",
-                      file=sys.stderr)
+                print(f"alm-sheet: day {c['day']}: the cap did not converge in {c['iterations']} price rounds "
+                      f"(the coordination cost may be up to {_usd(c['gap_usd'])} above the optimum)", file=sys.stderr)
                 code = 4
     for row in bad:
         print(f"alm-sheet: home {row['home_id'] or '?'} not run: {row['status'][len('error: '):]}", file=sys.stderr)
