@@ -55,9 +55,9 @@ def build_parser():
 
 
 def main(argv=None):
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        # Ctrl-C while the sub-commands' modules are imported (a slow first start) is one line too.
+        args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)
     except AlmSheetError as exc:
         print(f"alm-sheet: error: {exc}", file=sys.stderr)

@@ -191,3 +191,16 @@ def test_ctrl_c_and_sigterm_print_one_line_and_write_nothing(tmp_path, data, sig
     assert err.strip().splitlines() == [line]
     assert os.listdir(tmp_path / "out") == []
     assert spools() == []  # the spool removed too
+
+
+def test_ctrl_c_while_the_commands_are_imported_is_one_line_and_130(monkeypatch, capsys):
+    """Ctrl-C in the first moments of any command (the sub-commands' modules still importing)
+    gives the same one line and exit code as later, not Python's traceback."""
+    from alm_sheet import cli
+
+    def slow_start():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", slow_start)
+    assert cli.main(["fleet", "--help"]) == 130
+    assert capsys.readouterr().err == "alm-sheet: interrupted\n"
