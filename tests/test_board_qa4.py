@@ -128,7 +128,7 @@ class _St:
 @pytest.mark.parametrize("utc_now, start, wait_min, board_hour", [
     (dt.datetime(2024, 11, 3, 3, 10, tzinfo=UTC), 3, 350, 4),  # 22:10 CDT -> 03:00 CST: 5 h 50 min
     (dt.datetime(2024, 3, 10, 6, 30, tzinfo=UTC), 4, 150, 3),  # 00:30 CST -> 04:00 CDT: 2 h 30 min
-    (dt.datetime(2024, 8, 15, 18, 10, tzinfo=UTC), 16, 290, 16),  # no change: wall clock = real time
+    (dt.datetime(2024, 8, 15, 18, 10, tzinfo=UTC), 16, 170, 16),  # no change: wall clock = real time
 ])
 def test_waits_across_a_dst_change_are_real_time(utc_now, start, wait_min, board_hour):
     now = board_time(CHICAGO, utc_now)

@@ -364,7 +364,7 @@ class BoardClient:
         self.authed(P.CMD_SET_TIMEOUT, bytes([minutes]))
 
     def push_schedule(self, levels, start_hour=None, code=1234, now=None, activate=True, attempts=3,
-                      planned_at=None):
+                      planned_at=None, keep_clock=False):
         """Log in, sync the clock, load ``levels`` to begin at the next ``start_hour``:00,
         read them back, compare, and (``activate``) switch to optimized mode. Returns the
         final Status.
@@ -373,6 +373,8 @@ class BoardClient:
         so reading a workbook first does not leave the board behind). ``planned_at`` is
         when the plan's window was chosen (default: the sync time): should the hour turn
         in between, the hours already past are dropped instead of waiting a day.
+        ``keep_clock``: leave a set board clock as it is (no TIME; its own time stands for now),
+        setting it only when it is not set.
         A whole attempt is repeated when the board stops answering or was reset
         mid-push; a wrong code or a refused value is not retried.
         """
@@ -381,7 +383,13 @@ class BoardClient:
         for _ in range(attempts):
             try:
                 self.login(code)
-                when = self.sync_time(now)
+                kept = self.status() if keep_clock else None
+                if kept is not None and kept.clock_set:
+                    when = (planned_at or board_time(self.tz)).replace(
+                        hour=kept.hour, minute=kept.minute, second=kept.second, microsecond=0)
+                    self._board_hour = kept.hour
+                else:
+                    when = self.sync_time(now)
                 plan_t = (planned_at or when).replace(minute=0, second=0, microsecond=0)
                 first = plan_t.hour if start_hour is None else _check_hour(start_hour)
                 start_dt = plan_t + _dt.timedelta(hours=(first - plan_t.hour) % 24)

@@ -367,7 +367,10 @@ class Status:
     def lines(self) -> list:
         reason = "" if self.mode == "optimized" else f" (why: {self.default_reason})"
         if self.mode == "optimized" and self.waiting:
-            reason = f" (waiting: the schedule starts at {self.start_hour:02d}:00, AC on its thermostat until then)"
+            # The firmware hands back a waiting board only after the compressor's minimum on/off time.
+            until = ("handing the AC back to its thermostat until then" if self.relay_engaged
+                     else "AC on its thermostat until then")
+            reason = f" (waiting: the schedule starts at {self.start_hour:02d}:00, {until})"
         return [
             f"firmware: {self.firmware} (protocol {self.protocol})",
             f"mode: {self.mode}{reason}",
@@ -377,7 +380,7 @@ class Status:
             f"level: {self.level} scheduled, {self.output_level} output  [{self.leds()}]",
             f"relay: {'on (board holds the AC)' if self.relay_engaged else 'off (AC on its own thermostat)'}"
             + (" -- handing back after the compressor's minimum time" if self.relay_engaged and
-               self.mode != "optimized" else ""),
+               (self.mode != "optimized" or self.waiting) else ""),
             f"output: {self.output_mode}; compressor {'on' if self.compressor_on else 'off'}; "
             f"{self.on_s_this_hour} s on this hour, {self.on_s_last_hour} s last hour "
             f"({100 * self.on_s_last_hour / 3600:.0f} % of full power)",

@@ -82,14 +82,39 @@ def _clock_line(st, zone, why):
     return f"  board clock set to {st.hour:02d}:{st.minute:02d} {zone_name(zone)} ({why})"
 
 
-def _starts_line(now, start, count, st):
+def _aware(wall, zone):
+    """The instant of the naive wall-clock time ``wall`` (its ``fold`` picks a repeated hour) in
+    ``zone`` (None: the PC's local zone)."""
+    return wall.replace(tzinfo=zone) if zone is not None else wall.astimezone()
+
+
+def _real_start(now, start, zone, naive=False):
+    """(minutes until the next ``start``:00 in ``zone`` after the naive wall time ``now``, the hour
+    the board's clock shows then).
+
+    The wait is real (UTC) time: across a DST change the wall clock jumps an hour but the board's
+    clock, set to the wall time at the push, does not, so its hour at the plan's start is
+    ``now + wait`` (04:00 for 03:00 CST pushed at 22:10 CDT the day before). ``naive``: the zone
+    is unknown (a clock kept from an earlier push), so the board's own wall-clock arithmetic."""
+    wait_h = (start - now.hour) % 24
+    begins = now.replace(minute=0, second=0, microsecond=0, fold=0) + dt.timedelta(hours=wait_h)
+    delta = begins - now
+    if not naive:
+        delta = _aware(begins, zone).astimezone(dt.timezone.utc) - _aware(now, zone).astimezone(dt.timezone.utc)
+    if not dt.timedelta(0) <= delta < dt.timedelta(hours=24):  # a LOAD waits 0..23 board hours
+        return int((begins - now).total_seconds() // 60), start
+    return int(delta.total_seconds() // 60), (now + delta).hour
+
+
+def _starts_line(now, start, count, st, zone=None, naive=False):
     """(text for the pushed line, warning or None) of a plan that starts later than now's hour:
-    when ("tomorrow at 16:00 (in 21 h 59 min)") and whether the board's link timeout fires first."""
+    when ("tomorrow at 16:00 (in 21 h 59 min)", real time: :func:`_real_start`) and whether the
+    board's link timeout fires first."""
     wait_h = (start - now.hour) % 24
     if not wait_h:
         return "", None
     begins = now.replace(minute=0, second=0, microsecond=0) + dt.timedelta(hours=wait_h)
-    wait_min = int((begins - now).total_seconds() // 60)
+    wait_min = _real_start(now, start, zone, naive)[0]
     day = "tomorrow " if begins.date() > now.date() else ""
     text = f"; starts {day}at {start:02d}:00 (in {_minutes(wait_min)})"
     if st.mode != "optimized" or not st.waiting or wait_min < st.timeout_min:
@@ -217,7 +242,10 @@ def _window(levels, hours, args, label, now):
         start = _start_hour(hours, first, args)
     else:
         hour_now = now.replace(minute=0, second=0, microsecond=0)
-        first = next((k for k, h in enumerate(hours) if h == hour_now), None)
+        # Naive equality ignores fold: in a repeated (DST fall-back) hour, now.fold = 1 is its
+        # second row, as the workbook reader (sheetio) reads the table's repeated hour.
+        same = [k for k, h in enumerate(hours) if h == hour_now]
+        first = same[min(now.fold, len(same) - 1)] if same else None
         dated = [h for h in hours if isinstance(h, dt.datetime)]
         clock = now.hour if args.start_hour is None else args.start_hour
         if first is None and dated and len(dated) == n:
@@ -248,13 +276,15 @@ def _window(levels, hours, args, label, now):
                              f"(at most {n - first} from there)", where=label)
     else:
         count = min(MAX_HOURS, n - first)
+    # Rows whose first hour of day is later today wait for it, as with --start-hour (the board
+    # holds the AC's thermostat until then); rows wholly over today would run nothing now.
     if start is not None and args.start_hour is None and not getattr(args, "no_activate", False) \
-            and (now.hour - start) % 24 >= count:
+            and start <= now.hour and (now.hour - start) % 24 >= count:
         last = (start + count - 1) % 24
-        raise InputError(f"rows {first}..{first + count - 1} run {start:02d}:00..{last:02d}:00 (the table's hours) "
-                         f"and do not include now ({now.hour:02d}:00), so the board would have nothing to run: add "
-                         f"--no-activate to load them for later, or --start-hour {now.hour} to run them from now",
-                         where=label)
+        raise InputError(f"rows {first}..{first + count - 1} run {start:02d}:00..{last:02d}:00 (the table's hours), "
+                         f"which are over today (now {now.hour:02d}:00), so the board would have nothing to run: add "
+                         f"--start-hour {start} to run them at their hours tomorrow, or --no-activate to load them "
+                         f"for later", where=label)
     return first, count, note
 
 
@@ -302,23 +332,50 @@ def cmd_push(args):
         # --from-hour rows that include now: the ones before now's hour of day are over today, and
         # the board (protocol 2) starts a plan now or at a later hour, never in the past.
         skip = (now.hour - start) % 24
-        if 0 < skip < count:
+        if start <= now.hour and 0 < skip < count:  # (a later hour today waits for it)
             first, count, start = first + skip, count - skip, now.hour
-    window = levels[first:first + count]
     code = _code(args.code)
+    keep = args.levels is not None and args.zone is None  # no workbook, no --tz: keep a set clock
     with _client(args) as board:
+        kept = board.status() if keep else None
+        if kept is not None and kept.clock_set:
+            # The board's clock is in the zone of whoever set it (a workbook push, 'run'), which
+            # may not be the PC's: --levels follow its hours.
+            now = now.replace(hour=kept.hour, minute=kept.minute, second=kept.second, microsecond=0)
+            first, count, note = _window(levels, hours, args, label, now)
+            start = _start_hour(hours, first, args)
+            if start is not None and args.start_hour is None:
+                skip = (now.hour - start) % 24
+                if start <= now.hour and 0 < skip < count:
+                    first, count, start = first + skip, count - skip, now.hour
+        else:
+            kept = None
+        window = levels[first:first + count]
+        shown = now.hour if start is None else start
+        board_start, dst = start, None
+        if start is not None and (start - now.hour) % 24:
+            # The board waits in its own (wall-clock, no DST) hours: across a DST change the
+            # plan's hour is another hour on its clock.
+            wait_min, board_start = _real_start(now, start, zone, naive=kept is not None)
+            if board_start != start:
+                dst = (f"the wait crosses a daylight-saving change and the board's clock keeps wall-clock time "
+                       f"without DST: the plan's {start:02d}:00 is loaded at the board's {board_start:02d}:00 "
+                       f"(in {_minutes(wait_min)}), and after the change its clock reads {_hours(board_start - start)} "
+                       f"off until the next push or 'run' sets it again")
         # The board clock is set when the TIME frame is sent, not when the workbook was opened.
-        st = board.push_schedule(window, start_hour=start, code=code, planned_at=now,
-                                 activate=not args.no_activate)
-    start = now.hour if start is None else start
+        st = board.push_schedule(window, start_hour=board_start, code=code, planned_at=now,
+                                 activate=not args.no_activate, keep_clock=kept is not None)
+    start = shown
     part = ""
     if count < len(levels):
         part = f", hours {first}..{first + count - 1} of {len(levels)}"
         if hours and isinstance(hours[first], dt.datetime):
             part += f" = {hours[first]:%Y-%m-%d %H:%M} on"
-    starts, late = _starts_line(now, start, count, st)
+    starts, late = _starts_line(now, start, count, st, zone, naive=kept is not None)
+    clock = (f"  board clock kept at {st.hour:02d}:{st.minute:02d} (set by the last push or run; --tz sets it)"
+             if kept is not None else _clock_line(st, zone, why))
     emit([f"pushed {count} h from {start:02d}:00 ({label}{part}) to {args.port}; read back and verified{starts}",
-          _clock_line(st, zone, why), _delivered_line(window, st, settings)])
+          clock, _delivered_line(window, st, settings)])
     _print_status(st, "  ")
     differs = _actuation_mismatch(st, settings, args.port) if settings is not None else None
     if differs is not None:
@@ -337,7 +394,13 @@ def cmd_push(args):
         print(f"alm-sheet: note: {note}", file=sys.stderr)
     if late:
         print(f"alm-sheet: warning: {late}", file=sys.stderr)
+    if dst:
+        print(f"alm-sheet: warning: {dst}", file=sys.stderr)
     return 0
+
+
+def _hours(n):
+    return f"{abs(n) if abs(n) < 12 else 24 - abs(n)} h"
 
 
 def _actuation_mismatch(st, settings, port):
@@ -381,9 +444,31 @@ def _clock_said(board, args):
 
     st, when = board.ensure_clock(force=args.zone is not None)
     if when is None:
-        return f"board clock kept at {st.hour:02d}:{st.minute:02d} (set by the last push; --tz sets it)"
+        return f"board clock kept at {st.hour:02d}:{st.minute:02d} (set by the last push or run; --tz sets it)"
+    moved = _clock_moved(st, when)
+    if moved:
+        print(f"alm-sheet: warning: {moved}", file=sys.stderr)
     why = "--tz" if args.zone is not None else "the PC's local zone: the board's clock was not set; --tz gives another"
     return f"board clock set to {when:%H:%M} {zone_name(args.zone)} ({why})"
+
+
+def _clock_moved(st, when, tolerance_min=5):
+    """The warning when setting the board's clock from ``st`` (its Status before) to ``when``
+    moves a set clock by more than ``tolerance_min``: the loaded plan plays by the board's clock,
+    so it shifts by as many hours (another zone, or a DST change since the last push)."""
+    if not st.clock_set:
+        return None
+    moved = (when.hour * 60 + when.minute - st.hour * 60 - st.minute + 720) % 1440 - 720
+    if abs(moved) <= tolerance_min:
+        return None
+    text = (f"--tz moved the board's clock by {'+' if moved > 0 else '-'}{_minutes(abs(moved))} "
+            f"({st.hour:02d}:{st.minute:02d} to {when:%H:%M})")
+    shift_h = round(moved / 60)
+    if not st.count or not shift_h:
+        return text
+    how = f"ahead (it skips {abs(shift_h)} h of levels)" if shift_h > 0 else f"behind (it replays {abs(shift_h)} h)"
+    return (f"{text}: the loaded plan now runs {abs(shift_h)} h {how}; push it again in that zone to keep "
+            "its hours")
 
 
 def cmd_mode(args):
