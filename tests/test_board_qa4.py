@@ -136,3 +136,44 @@ def test_waits_across_a_dst_change_are_real_time(utc_now, start, wait_min, board
     text, _ = cb._starts_line(now, start, 3, _St(), CHICAGO)
     h, m = divmod(wait_min, 60)
     assert f"at {start:02d}:00 (in {h} h {m:02d} min)" in text, text
+
+
+@pytest.fixture(scope="module")
+def chicago_book(tmp_path_factory):
+    from alm_sheet.cli import main
+
+    book = tmp_path_factory.mktemp("books") / "day.xlsx"
+    assert main(["new", str(book)]) == 0
+    assert main(["optimize", str(book)]) == 0
+    return book
+
+
+def test_push_from_hour_later_today_loads_a_waiting_plan(chicago_book, vboard, run_cli):
+    now = dt.datetime.now(CHICAGO)
+    if now.hour >= 22 or now.minute >= 58:
+        pytest.skip("no later row today (or the hour turns during the push)")
+    code, out, err = run_cli("push", chicago_book, "--port", vboard.port, "--code", CODE,
+                             "--from-hour", now.hour + 1, "--hours", 2)
+    assert code == 0, err
+    assert f"pushed 2 h from {now.hour + 1:02d}:00" in out and f"; starts at {now.hour + 1:02d}:00 (in " in out, out
+    with BoardClient(vboard.port) as board:
+        st = board.status()
+    assert st.mode == "optimized" and st.waiting and st.start_hour == now.hour + 1
+
+
+def test_a_push_the_evening_before_fall_back_starts_at_the_real_hour(vboard, capsys):
+    """22:10 CDT on 2024-11-02, --start-hour 3: 03:00 CST is 5 h 50 min away, i.e. 04:00 on the
+    board's (DST-less) clock; the push says so and the board holds exactly that."""
+    from alm_sheet.cli import build_parser
+    from alm_sheet.commands.board import cmd_push
+
+    args = build_parser().parse_args(["push", "--levels", "5,6,7", "--start-hour", "3", "--tz", "America/Chicago",
+                                      "--port", vboard.port, "--code", str(CODE)])
+    args.now = dt.datetime(2024, 11, 3, 3, 10, tzinfo=UTC)
+    assert cmd_push(args) == 0
+    out, err = capsys.readouterr()
+    assert "pushed 3 h from 03:00" in out and "starts tomorrow at 03:00 (in 5 h 50 min)" in out, out
+    assert "the plan's 03:00 is loaded at the board's 04:00" in err and "1 h off" in err, err
+    with BoardClient(vboard.port) as board:
+        st = board.status()
+    assert (st.hour, st.start_hour, st.waiting) == (22, 4, True)

@@ -325,7 +325,9 @@ def cmd_push(args):
         zone, why = workbook_zone(store, label, zone)
         args.zone = zone
     # The plan's hours and the board's clock are in the workbook's zone, as for 'run'.
-    now = board_time(zone)
+    # ``args.now`` (an aware instant; not a CLI option) stands for the wall clock in tests.
+    at = getattr(args, "now", None)
+    now = board_time(zone, at)
     first, count, note = _window(levels, hours, args, label, now)
     start = _start_hour(hours, first, args)
     if start is not None and args.start_hour is None:
@@ -364,6 +366,7 @@ def cmd_push(args):
                        f"off until the next push or 'run' sets it again")
         # The board clock is set when the TIME frame is sent, not when the workbook was opened.
         st = board.push_schedule(window, start_hour=board_start, code=code, planned_at=now,
+                                 now=None if at is None else board_time(zone, at),
                                  activate=not args.no_activate, keep_clock=kept is not None)
     start = shown
     part = ""
