@@ -78,7 +78,7 @@ def test_coordination_cost_and_shadow_prices_equal_the_joint_lp(data, fleet, cap
     from alm_sheet.fleet.coordinate import coordinate_day, joint_day_lp, priced_chunk
 
     days = home_days(data, fleet)
-    plain, plain_cost = priced_chunk(days, None)
+    plain, plain_cost, _ = priced_chunk(days, None)
     if cap is None:
         cap = 0.8 * plain.sum(axis=0).max()  # binds in the afternoon
     assert plain.sum(axis=0).max() > cap
@@ -177,7 +177,7 @@ def test_a_cap_only_hard_comfort_zones_make_impossible_names_the_hour_and_the_kw
         hard = dataclasses.replace(d, settings=d.settings.with_values(comfort_mode="hard",
                                                                       comfort_max_f=d.settings.comfort_max_f + 6))
         try:
-            priced_chunk([hard])  # keep the homes whose hard zone their unit can hold at all
+            priced_chunk([hard], soft_fallback=False)  # keep the homes whose hard zone their unit can hold at all
         except Exception:  # noqa: BLE001 - InfeasibleError: too small a unit for the day
             continue
         days.append(hard)

@@ -222,7 +222,11 @@ def _fleet(args):
               f"coordination costs {_usd(t['coordination_cost_usd'])}: "
               f"energy {_usd(t['coordination_energy_cost_usd'])} "
               f"against the uncoordinated {_usd(t['cost_uncoordinated_usd'])}, discomfort {added:+,.2f} °F·h")
-        if added > COMFORT_GIVEN_UP_F_H:
+        for note in result.notes:
+            print(f"alm-sheet: warning: {note}", file=sys.stderr)
+        # Only a converged day's discomfort belongs to the cap: a day stopped at --max-iterations
+        # has a half-made combination whose discomfort the optimum may not have at all.
+        if added > COMFORT_GIVEN_UP_F_H and t["coordination_converged"]:
             print(f"alm-sheet: warning: the cap {args.fleet_peak_kw:g} kW is held only by leaving the comfort zones: "
                   f"+{added:,.1f} °F·h of discomfort ({t['discomfort_uncoordinated_f_h']:,.1f} -> "
                   f"{t['discomfort_program_f_h']:,.1f} °F·h)", file=sys.stderr)

@@ -51,7 +51,7 @@ Pure: numpy and HiGHS; the home LPs are a callable, so the engine can run them o
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -134,10 +134,17 @@ def steps_chunk(days, rho, targets):
 ABS_TOL_USD = 1e-6  # $ per home: the duality gap's floor (the home LPs' own precision)
 
 
-def priced_step(day: HomeDay, lam_per_mwh=None):
+def priced_step(day: HomeDay, lam_per_mwh=None, soft_fallback=True):
     """Home ``day``'s own LP at its prices + ``lam_per_mwh`` (the cap's price per hour, $/MWh;
     None: none). Returns (P kW per hour, f(P) $: the schedule's energy cost at the home's own
-    prices + its discomfort penalty — the LP's objective without λ)."""
+    prices + its discomfort penalty — the LP's objective without λ, soft: bool).
+
+    A hard comfort zone the home cannot keep that day is planned with the soft zone, as the
+    uncoordinated day-ahead plan does (:func:`alm_sheet.mpc.day_ahead_plan`); ``soft`` says so
+    (``soft_fallback=False``: raise InfeasibleError instead). Whether the zone can be kept does
+    not depend on the prices, so a home-day falls back in every round or in none. P is clipped
+    to [p_min, p_max] and zeroed below 1e-9 kW as :func:`alm_sheet.plan.solve_power` does, so a
+    day the cap does not bind is the uncapped program exactly."""
     lp = day.lp()
     cols = lp.cols.power
     own_cost = lp.cost.copy()
@@ -147,21 +154,27 @@ def priced_step(day: HomeDay, lam_per_mwh=None):
     h.passModel(highs_model(lp))
     h.run()
     solution = highs_solution(h, lp)
+    if solution.status == "Infeasible" and soft_fallback and day.settings.hard_comfort:
+        soft = replace(day, settings=day.settings.with_values(comfort_mode="soft"))
+        power, cost, _ = priced_step(soft, lam_per_mwh, soft_fallback=False)
+        return power, cost, True
     if solution.status != OPTIMAL:
         if solution.status == "Infeasible":
             raise InfeasibleError("the comfort zone cannot be kept (comfort_mode is 'hard')")
         raise SolverError(f"HiGHS ended with status {solution.status} in a coordination step")
-    power = solution.x[cols].copy()
-    power[np.abs(power) < 1e-12] = 0.0
-    return power, float(own_cost @ solution.x)
+    s = day.settings
+    lo = 0.0 if s.min_part_load > 0 else s.p_min_kw
+    power = np.clip(solution.x[cols], lo, s.p_max_kw)
+    power[np.abs(power) < 1e-9] = 0.0
+    return power, float(own_cost @ solution.x), False
 
 
-def priced_chunk(days, lam_per_mwh=None):
-    """:func:`priced_step` of every home of a chunk: ((n_homes, hours) P kW, (n_homes,) f $).
-    A task: pure, the same bits wherever it runs."""
-    out = [priced_step(d, lam_per_mwh) for d in days]
-    power = np.array([p for p, _ in out], dtype=float).reshape(len(days), -1)
-    return power, np.array([c for _, c in out], dtype=float)
+def priced_chunk(days, lam_per_mwh=None, soft_fallback=True):
+    """:func:`priced_step` of every home of a chunk: ((n_homes, hours) P kW, (n_homes,) f $,
+    (n_homes,) bool: planned with the soft zone). A task: pure, the same bits wherever it runs."""
+    out = [priced_step(d, lam_per_mwh, soft_fallback) for d in days]
+    power = np.array([p for p, _, _ in out], dtype=float).reshape(len(days), -1)
+    return power, np.array([c for _, c, _ in out], dtype=float), np.array([f for _, _, f in out], dtype=bool)
 
 
 def lowest_load_kw(day: HomeDay):
@@ -225,7 +238,8 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     """Hold Σ_i P_i(k) ≤ cap_kw on one day by column generation (see the module doc).
 
     ``solve_priced(lam)`` returns every home's :func:`priced_step` at the hourly prices + ``lam``
-    ($/MWh; None for the uncoordinated plans): ((N × H) kW, (N,) $). ``lowest_kw``: the homes'
+    ($/MWh; None for the uncoordinated plans): ((N × H) kW, (N,) $, ...) (what follows the first
+    two, e.g. :func:`priced_chunk`'s soft flags, is not used here). ``lowest_kw``: the homes'
     summed :func:`lowest_load_kw` (H), checked before any round; ``ceiling_per_mwh``: the
     overflow price (:func:`price_ceiling_per_mwh`); ``hour_label(k)`` names hour k in messages.
     ``progress(round, gap_usd)`` is called after each round. Raises :class:`CapInfeasibleError`.
@@ -241,7 +255,7 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
             raise CapInfeasibleError(f"{label(k)}: the homes' lowest possible load is {low[k]:,.4g} kW > cap "
                                      f"{cap:,.4g} kW (their p_min_kw, or what their ramp limit allows); no "
                                      f"schedule can hold it")
-    power, cost = (np.asarray(a, dtype=float) for a in solve_priced(None))
+    power, cost = (np.asarray(a, dtype=float) for a in solve_priced(None)[:2])
     plain, plain_cost = power.copy(), float(cost.sum())
     if np.all(power.sum(axis=0) <= cap * (1 + 1e-9)):
         return DayCoordination(power, plain, np.zeros(hours), 0, True, plain_cost, plain_cost, 0.0, 0.0)
@@ -292,7 +306,7 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
         if iterations >= max_iter:
             break
         iterations += 1
-        power, cost = (np.asarray(a, dtype=float) for a in solve_priced(lam))
+        power, cost = (np.asarray(a, dtype=float) for a in solve_priced(lam)[:2])
         priced = cost + power @ lam / 1000.0  # each home's min_P f(P) + λ·P
         lower = float(priced.sum() - lam.sum() * cap / 1000.0)
         gap = max(upper - lower, 0.0)

@@ -314,7 +314,7 @@ def write_workbook(result, target, info=None):
         keys = ["day", "iterations", "converged", "gap_usd", "coordination_cost_usd", "peak_kw"]
         cs.append([cell(cs, k, bold) for k in keys])
         for c in result.coordination:
-            cs.append([cell(cs, str(c[k])) if k in ("day", "converged") else c[k] for k in keys])
+            cs.append([cell(cs, str(c[k])) if k == "day" else bool(c[k]) if k == "converged" else c[k] for k in keys])
         cs.append([])
         cs.append([cell(cs, f"Column generation on Σ P(k) ≤ {result.totals['fleet_peak_cap_kw']:g} kW (each home "
                             f"its own LP at price + λ); stops when the duality gap ≤ "

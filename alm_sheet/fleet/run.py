@@ -18,7 +18,7 @@ cap, and hand the outputs what they need — with the client's memory flat in th
 from __future__ import annotations
 
 import pickle
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Optional
 
@@ -107,6 +107,7 @@ class FleetResult:
     totals: dict
     coordination: list = field(default_factory=list)  # per day: dict(day, iterations, converged, ...)
     overrides: dict = field(default_factory=dict)  # home_id -> coordinated program KPIs
+    notes: list = field(default_factory=list)  # warnings for the user (e.g. a hard zone planned soft)
     engine: str = ""
 
     def rows(self):
@@ -240,6 +241,10 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
     cmins, cmaxs = zip(*(comfort(h, n) for h in homes))
     t_now = np.array([h.settings.t_initial_f for h in homes], dtype=float)
     p_prev = [h.settings.p_initial_kw for h in homes]
+    # The uncoordinated program's state, followed alongside: each day's coordination cost is
+    # against that program's day (the same as the total's), not against a plan from the capped state.
+    t_unc, p_unc = t_now.copy(), list(p_prev)
+    penalty = np.array([0.0 if h.settings.hard_comfort else h.settings.discomfort_penalty_per_f_h for h in homes])
     kpi = {k: np.zeros(n_homes) for k in ("cost", "energy", "peak", "discomfort")}
     load = np.zeros(n)
     cap_price = np.zeros(n)
@@ -252,9 +257,25 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
         days = [HomeDay(h.settings, prices[i][a:b], td[i][a:b], cmins[i][a:b], cmaxs[i][a:b], float(t_now[i]),
                         p_prev[i]) for i, h in enumerate(homes)]
 
-        def solve_priced(lam):
+        def solve_all(days, lam):
             parts = engine.map(priced_chunk, [(days[i:j], lam) for i, j in spans])
-            return np.concatenate([p for p, _ in parts], axis=0), np.concatenate([c for _, c in parts])
+            return (np.concatenate([p for p, _, _ in parts], axis=0), np.concatenate([c for _, c, _ in parts]),
+                    np.concatenate([f for _, _, f in parts]))
+
+        def solve_priced(lam):
+            power, cost, soft = solve_all(days, lam)
+            if lam is None:  # the first solve of the day: a hard zone that cannot be kept is planned soft
+                for i in np.flatnonzero(soft):  # in every round (as the uncoordinated plan), and said once
+                    days[i] = replace(days[i], settings=days[i].settings.with_values(comfort_mode="soft"))
+                    result.notes.append(f"home {homes[i].home_id}, {grid.hour_start[a]:%Y-%m-%d}: the room "
+                                        f"({days[i].t_initial_f:.2f} °F at the day's start) cannot keep the hard "
+                                        f"comfort zone; that day was planned with the soft zone (as without a cap)")
+            return power, cost
+
+        if np.array_equal(t_unc, t_now) and p_unc == p_prev:
+            unc_days = None  # the same state: the day's first solve is the uncoordinated plan
+        else:
+            unc_days = [replace(x, t_initial_f=float(t_unc[i]), p_initial_kw=p_unc[i]) for i, x in enumerate(days)]
 
         lowest = np.sum([lowest_load_kw(x) for x in days], axis=0)
         with tqdm(desc=f"cap day {int(d) + 1}", unit="round", disable=None if progress else True) as bar:
@@ -262,18 +283,27 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
                                  progress=lambda it, gap: (bar.update(), bar.set_postfix(gap=f"${gap:.3g}")),
                                  lowest_kw=lowest, ceiling_per_mwh=price_ceiling_per_mwh(days),
                                  hour_label=lambda k: f"{grid.hour_start[a + k]:%Y-%m-%d %H:%M}")
-        result.coordination.append({"day": f"{grid.hour_start[a]:%Y-%m-%d}", "iterations": out.iterations,
-                                    "converged": out.converged, "gap_usd": out.gap_usd,
-                                    "coordination_cost_usd": out.coordination_cost_usd,
-                                    "peak_kw": float(out.power_kw.sum(axis=0).max())})
+        unc_power = out.power_uncoordinated_kw if unc_days is None else solve_all(unc_days, None)[0]
+        day_cost = 0.0  # Σ_i Δenergy cost_i + penalty_i · Δdiscomfort_i against the uncoordinated day
         for i, h in enumerate(homes):
             p = out.power_kw[i]
             temp = simulate_day(h, td[i][a:b], p, t_now[i])
-            kpi["cost"][i] += float(hourly_cost(prices[i][a:b], p).sum())
+            cost = float(hourly_cost(prices[i][a:b], p).sum())
+            disc = float(discomfort(temp, cmins[i][a:b], cmaxs[i][a:b]).sum())
+            kpi["cost"][i] += cost
             kpi["energy"][i] += float(p.sum())
             kpi["peak"][i] = max(kpi["peak"][i], float(p.max()))
-            kpi["discomfort"][i] += float(discomfort(temp, cmins[i][a:b], cmaxs[i][a:b]).sum())
+            kpi["discomfort"][i] += disc
             t_now[i], p_prev[i] = float(temp[-1]), float(p[-1])
+            q = unc_power[i]
+            temp_u = simulate_day(h, td[i][a:b], q, t_unc[i])
+            day_cost += (cost - float(hourly_cost(prices[i][a:b], q).sum())) + penalty[i] * (
+                disc - float(discomfort(temp_u, cmins[i][a:b], cmaxs[i][a:b]).sum()))
+            t_unc[i], p_unc[i] = float(temp_u[-1]), float(q[-1])
+        result.coordination.append({"day": f"{grid.hour_start[a]:%Y-%m-%d}", "iterations": out.iterations,
+                                    "converged": out.converged, "gap_usd": out.gap_usd,
+                                    "coordination_cost_usd": day_cost,
+                                    "peak_kw": float(out.power_kw.sum(axis=0).max())})
         load[a:b] = out.power_kw.sum(axis=0)
         cap_price[a:b] = out.cap_price_per_mwh
     # Per home: the coordinated program replaces the uncoordinated one; the latter stays as columns.
@@ -284,7 +314,6 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
     result.load_uncoordinated_kw = result.load_program_kw
     coordinated = {h.home_id: i for i, h in enumerate(homes)}
     sums = {"cost_program_usd": 0.0, "energy_program_kwh": 0.0, "discomfort_program_f_h": 0.0}
-    objective_change = 0.0  # Σ_i Δcost_i + penalty_i · Δdiscomfort_i
     for c in range(result.n_chunks):
         for row in result.spool.get(c).rows:
             i = coordinated.get(row["home_id"])
@@ -302,10 +331,6 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
             sums["cost_program_usd"] += cost
             sums["energy_program_kwh"] += float(kpi["energy"][i])
             sums["discomfort_program_f_h"] += float(kpi["discomfort"][i])
-            s = homes[i].settings
-            penalty = 0.0 if s.hard_comfort else s.discomfort_penalty_per_f_h
-            objective_change += (cost - row["cost_program_usd"]) + penalty * (float(kpi["discomfort"][i])
-                                                                             - row["discomfort_program_f_h"])
     totals.update(sums)
     result.load_program_kw = load
     result.cap_price_per_mwh = cap_price
@@ -313,7 +338,8 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
     # together as the objective the homes' LPs weigh them by (energy + penalty × °F·h).
     totals["coordination_energy_cost_usd"] = totals["cost_program_usd"] - totals["cost_uncoordinated_usd"]
     totals["coordination_discomfort_f_h"] = totals["discomfort_program_f_h"] - totals["discomfort_uncoordinated_f_h"]
-    totals["coordination_cost_usd"] = objective_change
+    # The sum of the days' (the Coordination sheet's) figures: one definition for both.
+    totals["coordination_cost_usd"] = float(sum(c["coordination_cost_usd"] for c in result.coordination))
     totals["coordination_gap_usd"] = float(sum(c["gap_usd"] for c in result.coordination))
     totals["fleet_peak_cap_kw"] = cap
     totals["coordination_iterations"] = int(sum(c["iterations"] for c in result.coordination))
