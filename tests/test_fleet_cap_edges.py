@@ -143,3 +143,34 @@ def test_the_coordination_sheet_days_add_up_to_the_total(data, fleets, tmp_path,
     assert sum(d["coordination_cost_usd"] for d in days) == pytest.approx(total, rel=1e-9, abs=1e-9)
     line = next(ln for ln in out.splitlines() if "coordination costs" in ln)
     assert f"coordination costs ${total:,.2f}" in line or f"coordination costs ${total:,.4f}" in line, line
+
+
+def test_a_cap_impossible_on_day_2_only_keeps_the_run(data, fleets, tmp_path, run_cli):
+    """QA 4 #4: 10 homes with a hard zone they can keep (comfort_max + 6 °F), 2023-08-14..15, 26 kW:
+    the 14th holds it, the 15th's afternoon cannot. The run is not thrown away: outputs written,
+    the day named with its hour and kW, exit 4; the Coordination sheet says which day held it."""
+    plain, hard = fleets
+    book = hard.parent / "hard.xlsx"
+    lines = plain.read_text().splitlines()
+    header = lines[0].split(",")
+    i = header.index("comfort_max_f")
+    rows = []
+    for ln in lines[1:]:
+        cells = ln.split(",")
+        cells[i] = f"{float(cells[i]) + 6:.2f}"
+        rows.append(",".join(cells) + f",{book}")
+    fleet = tmp_path / "allhard.csv"
+    fleet.write_text("\n".join([lines[0] + ",settings_workbook"] + rows) + "\n")
+    prices, weather = data
+    code, out, err = run_cli("fleet", fleet, "--prices", prices, "--weather", weather, "--start", "2023-08-14",
+                             "--days", "2", "--workers", "0", "--no-progress", "-o", tmp_path / "f.xlsx",
+                             "--fleet-peak-kw", "26")
+    assert code == 4, err
+    line = next(ln for ln in err.splitlines() if "no schedule of the homes holds the cap 26 kW" in ln)
+    assert line.startswith("alm-sheet: day 2023-08-15: 2023-08-15 ") and "kW over it" in line, err
+    assert "did not converge" not in err and "held only by leaving" not in err, err
+    days = coordination_days(tmp_path / "f.xlsx")
+    assert [d["cap_held"] for d in days] == [True, False]
+    assert days[0]["peak_kw"] <= 26 * (1 + 1e-9) < days[1]["peak_kw"]
+    _, value = names(tmp_path / "f.xlsx")
+    assert sum(d["coordination_cost_usd"] for d in days) == pytest.approx(value("fleet_coordination_cost"), rel=1e-9)

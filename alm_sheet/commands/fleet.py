@@ -232,7 +232,11 @@ def _fleet(args):
                   f"{t['discomfort_program_f_h']:,.1f} °F·h)", file=sys.stderr)
             code = 3
         for c in result.coordination:
-            if not c["converged"]:
+            if c.get("infeasible"):
+                print(f"alm-sheet: day {c['day']}: {c['infeasible']}; that day runs the schedules nearest the cap "
+                      f"(peak {c['peak_kw']:,.2f} kW), the other days are coordinated as usual", file=sys.stderr)
+                code = 4
+            elif not c["converged"]:
                 print(f"alm-sheet: day {c['day']}: the cap did not converge in {c['iterations']} price rounds "
                       f"(the coordination cost may be up to {_usd(c['gap_usd'])} above the optimum)", file=sys.stderr)
                 code = 4

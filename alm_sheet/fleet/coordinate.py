@@ -226,6 +226,7 @@ class DayCoordination:
     gap_usd: float
     over_cap_kw: float
     bounds: list = field(default_factory=list)  # per round: (upper $, lower $)
+    infeasible: str = ""  # why no schedule holds the cap (``keep_infeasible``); "" when it is held
 
     @property
     def coordination_cost_usd(self):
@@ -234,7 +235,7 @@ class DayCoordination:
 
 def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol: float = DEFAULT_TOL,
                    max_iter: int = DEFAULT_MAX_ITER, progress=None, lowest_kw=None, ceiling_per_mwh=None,
-                   hour_label=None) -> DayCoordination:
+                   hour_label=None, keep_infeasible=False) -> DayCoordination:
     """Hold Σ_i P_i(k) ≤ cap_kw on one day by column generation (see the module doc).
 
     ``solve_priced(lam)`` returns every home's :func:`priced_step` at the hourly prices + ``lam``
@@ -242,7 +243,11 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     two, e.g. :func:`priced_chunk`'s soft flags, is not used here). ``lowest_kw``: the homes'
     summed :func:`lowest_load_kw` (H), checked before any round; ``ceiling_per_mwh``: the
     overflow price (:func:`price_ceiling_per_mwh`); ``hour_label(k)`` names hour k in messages.
-    ``progress(round, gap_usd)`` is called after each round. Raises :class:`CapInfeasibleError`.
+    ``progress(round, gap_usd)`` is called after each round. Raises :class:`CapInfeasibleError`:
+    at once for the lowest load, and after the rounds when overflow is left at the price ceiling —
+    unless ``keep_infeasible``: the day is then returned with the master's last schedules (the
+    least cost with the overflow priced at the ceiling: as near the cap as the homes can get),
+    ``converged`` False and the reason in ``infeasible``.
     """
     import highspy
 
@@ -333,13 +338,15 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     np.add.at(coordinated, owner_a, w[:, None] * np.asarray(schedules))
     final_cost = float(np.dot(w, costs))
     over_kw = float(max(coordinated.sum(axis=0).max() - cap, 0.0))
+    infeasible = ""
     if exhausted and over.max() > 1e-9 * cap:
         k = int(np.argmax(over))
-        raise CapInfeasibleError(f"{label(k)}: no schedule of the homes holds the cap {cap:,.4g} kW: the load stays "
-                                 f"{over[k]:,.4g} kW over it at a price of {ceiling:,.4g} $/MWh (a home with a hard "
-                                 f"comfort zone?)")
+        infeasible = (f"{label(k)}: no schedule of the homes holds the cap {cap:,.4g} kW: the load stays "
+                      f"{over[k]:,.4g} kW over it at a price of {ceiling:,.4g} $/MWh (a home with a hard comfort zone?)")
+        if not keep_infeasible:
+            raise CapInfeasibleError(infeasible)
     return DayCoordination(coordinated, plain, lam, iterations, converged, final_cost, plain_cost,
-                           float(gap) if np.isfinite(gap) else 0.0, over_kw, bounds)
+                           float(gap) if np.isfinite(gap) else 0.0, over_kw, bounds, infeasible)
 
 
 # --------------------------------------------------------------------------- the joint LP

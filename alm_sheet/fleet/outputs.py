@@ -311,10 +311,12 @@ def write_workbook(result, target, info=None):
 
     if result.coordination:
         cs = wb.create_sheet("Coordination")
-        keys = ["day", "iterations", "converged", "gap_usd", "coordination_cost_usd", "peak_kw"]
+        keys = ["day", "iterations", "converged", "gap_usd", "coordination_cost_usd", "peak_kw", "cap_held"]
         cs.append([cell(cs, k, bold) for k in keys])
         for c in result.coordination:
-            cs.append([cell(cs, str(c[k])) if k == "day" else bool(c[k]) if k == "converged" else c[k] for k in keys])
+            c = dict(c, cap_held=not c.get("infeasible"))
+            cs.append([cell(cs, str(c[k])) if k == "day" else bool(c[k]) if k in ("converged", "cap_held") else c[k]
+                       for k in keys])
         cs.append([])
         cs.append([cell(cs, f"Column generation on Σ P(k) ≤ {result.totals['fleet_peak_cap_kw']:g} kW (each home "
                             f"its own LP at price + λ); stops when the duality gap ≤ "

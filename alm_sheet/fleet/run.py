@@ -228,7 +228,11 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
 
 def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
     """Coordinate the cap day by day (:func:`coordinate_day`) and put the coordinated program into
-    ``result``. Raises CapInfeasibleError (exit 4) for a day no schedule can hold the cap on."""
+    ``result``. Raises CapInfeasibleError (exit 4) when the homes' lowest load is over the cap:
+    that can only be on the first day (a day that held the cap ends with Σ P ≤ CAP, and from there
+    each home's ramp floor max(p_min, P − ramp·k) sums to at most that), before any round. A day
+    the rounds find impossible (hard comfort zones) runs the schedules nearest the cap and is
+    marked in ``result.coordination`` ("infeasible"); the later days still run."""
     from tqdm import tqdm
 
     options = result.options
@@ -282,7 +286,8 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
             out = coordinate_day(solve_priced, n_homes, b - a, cap, options.tol, options.max_iter,
                                  progress=lambda it, gap: (bar.update(), bar.set_postfix(gap=f"${gap:.3g}")),
                                  lowest_kw=lowest, ceiling_per_mwh=price_ceiling_per_mwh(days),
-                                 hour_label=lambda k: f"{grid.hour_start[a + k]:%Y-%m-%d %H:%M}")
+                                 hour_label=lambda k: f"{grid.hour_start[a + k]:%Y-%m-%d %H:%M}",
+                                 keep_infeasible=True)
         unc_power = out.power_uncoordinated_kw if unc_days is None else solve_all(unc_days, None)[0]
         day_cost = 0.0  # Σ_i Δenergy cost_i + penalty_i · Δdiscomfort_i against the uncoordinated day
         for i, h in enumerate(homes):
@@ -303,7 +308,7 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
         result.coordination.append({"day": f"{grid.hour_start[a]:%Y-%m-%d}", "iterations": out.iterations,
                                     "converged": out.converged, "gap_usd": out.gap_usd,
                                     "coordination_cost_usd": day_cost,
-                                    "peak_kw": float(out.power_kw.sum(axis=0).max())})
+                                    "peak_kw": float(out.power_kw.sum(axis=0).max()), "infeasible": out.infeasible})
         load[a:b] = out.power_kw.sum(axis=0)
         cap_price[a:b] = out.cap_price_per_mwh
     # Per home: the coordinated program replaces the uncoordinated one; the latter stays as columns.
