@@ -25,8 +25,8 @@ the homes just returned) is a lower bound on any schedule that holds it. It stop
 *duality gap* U − L ≤ ``tol`` × (coordination cost) + ``ABS_TOL_USD`` per home: the coordination
 cost (U − the uncoordinated plans' cost) is then the joint LP's within that, and λ is an optimal
 dual of the joint LP (unique wherever the joint LP's is). In practice the gap closes exactly
-(no schedule with a negative reduced cost is left) in 4–15 rounds on a binding cap, whatever the
-number of homes: the master has 24 cap rows; it grows by at most one column per home and round.
+(no schedule with a negative reduced cost is left), typically in 5–40 rounds on a binding cap,
+hardly depending on the number of homes: the master has 24 cap rows; it grows by at most one column per home and round.
 
 Why not ADMM (what this module did first): on these LPs each home's response to a price is
 bang-bang (a tie between hours of nearly the same price moves a whole unit), so sharing ADMM's
