@@ -174,3 +174,31 @@ def test_a_cap_impossible_on_day_2_only_keeps_the_run(data, fleets, tmp_path, ru
     assert days[0]["peak_kw"] <= 26 * (1 + 1e-9) < days[1]["peak_kw"]
     _, value = names(tmp_path / "f.xlsx")
     assert sum(d["coordination_cost_usd"] for d in days) == pytest.approx(value("fleet_coordination_cost"), rel=1e-9)
+
+
+def test_a_part_load_home_keeps_its_plan_inside_the_cap(data, fleets, tmp_path, run_cli):
+    """QA 4 #10: H00003 with the sample's part-load workbook (a MILP) at 44 kW: it is not dropped
+    from the fleet; its uncoordinated plan stays, and the cap holds the whole fleet, it included."""
+    plain, _ = fleets
+    lines = plain.read_text().splitlines()
+    part = ROOT / "samples" / "ercot_houston_2023-08-15_partload.xlsx"
+    fleet = tmp_path / "f10part.csv"
+    fleet.write_text("\n".join([lines[0] + ",settings_workbook"]
+                               + [ln + (f",{part}" if ln.startswith("H00003,") else ",") for ln in lines[1:]]) + "\n")
+    code, out, err = run(run_cli, data, fleet, tmp_path / "u.xlsx")
+    assert code == 0, err
+    code, out, err = run(run_cli, data, fleet, tmp_path / "c.xlsx", "--fleet-peak-kw", "44")
+    assert code == 0, err
+    assert out.startswith("10 homes"), out
+    uncapped, capped = homes_rows(tmp_path / "u_homes.csv"), homes_rows(tmp_path / "c_homes.csv")
+    assert capped["H00003"]["status"] == "ok"
+    for key in ("cost_program_usd", "energy_program_kwh", "peak_program_kw"):
+        assert float(capped["H00003"][key]) == float(uncapped["H00003"][key]), key
+    import pandas as pd
+
+    hourly = pd.read_parquet(tmp_path / "c_hourly.parquet")
+    assert hourly["load_program_kw"].max() <= 44 * (1 + 1e-9)
+    _, value = names(tmp_path / "c.xlsx")
+    assert value("fleet_peak_program_kw") <= 44 * (1 + 1e-9)
+    total = sum(float(r["energy_program_kwh"]) for r in capped.values())
+    assert hourly["load_program_kw"].sum() == pytest.approx(total, rel=1e-9)

@@ -235,7 +235,7 @@ class DayCoordination:
 
 def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol: float = DEFAULT_TOL,
                    max_iter: int = DEFAULT_MAX_ITER, progress=None, lowest_kw=None, ceiling_per_mwh=None,
-                   hour_label=None, keep_infeasible=False) -> DayCoordination:
+                   hour_label=None, keep_infeasible=False, fixed_kw=None) -> DayCoordination:
     """Hold Σ_i P_i(k) ≤ cap_kw on one day by column generation (see the module doc).
 
     ``solve_priced(lam)`` returns every home's :func:`priced_step` at the hourly prices + ``lam``
@@ -243,6 +243,8 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     two, e.g. :func:`priced_chunk`'s soft flags, is not used here). ``lowest_kw``: the homes'
     summed :func:`lowest_load_kw` (H), checked before any round; ``ceiling_per_mwh``: the
     overflow price (:func:`price_ceiling_per_mwh`); ``hour_label(k)`` names hour k in messages.
+    ``fixed_kw``: load per hour (H) of homes not coordinated (part-load units, whose MILP plan
+    stays as it is) that the cap must also carry: the homes share ``cap_kw − fixed_kw``.
     ``progress(round, gap_usd)`` is called after each round. Raises :class:`CapInfeasibleError`:
     at once for the lowest load, and after the rounds when overflow is left at the price ceiling —
     unless ``keep_infeasible``: the day is then returned with the master's last schedules (the
@@ -252,17 +254,20 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     import highspy
 
     n, hours, cap = int(n_homes), int(n_hours), float(cap_kw)
+    fixed = np.zeros(hours) if fixed_kw is None else np.asarray(fixed_kw, dtype=float)
+    share = cap - fixed  # what the coordinated homes may draw, kW per hour
     label = hour_label or (lambda k: f"hour {k}")
     if lowest_kw is not None:
-        low = np.asarray(lowest_kw, dtype=float)
+        low = np.asarray(lowest_kw, dtype=float) + fixed
         if np.any(low > cap * (1 + 1e-9)):
             k = int(np.argmax(low - cap))
+            fixed_text = f", {fixed[k]:,.4g} kW of it part-load units' fixed plans" if fixed[k] > 0 else ""
             raise CapInfeasibleError(f"{label(k)}: the homes' lowest possible load is {low[k]:,.4g} kW > cap "
-                                     f"{cap:,.4g} kW (their p_min_kw, or what their ramp limit allows); no "
-                                     f"schedule can hold it")
+                                     f"{cap:,.4g} kW (their p_min_kw, or what their ramp limit allows{fixed_text}); "
+                                     f"no schedule can hold it")
     power, cost = (np.asarray(a, dtype=float) for a in solve_priced(None)[:2])
     plain, plain_cost = power.copy(), float(cost.sum())
-    if np.all(power.sum(axis=0) <= cap * (1 + 1e-9)):
+    if np.all(power.sum(axis=0) <= share + 1e-9 * cap):
         return DayCoordination(power, plain, np.zeros(hours), 0, True, plain_cost, plain_cost, 0.0, 0.0)
     ceiling = float(ceiling_per_mwh) if ceiling_per_mwh is not None else 1e9
     inf = highspy.kHighsInf
@@ -273,7 +278,7 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     master.setOptionValue("dual_feasibility_tolerance", 1e-7)
     master.setOptionValue("simplex_strategy", 4)  # primal: new columns leave the last basis primal feasible
     none_i, none_f = np.zeros(0, dtype=np.int32), np.zeros(0)
-    master.addRows(hours, np.full(hours, -inf), np.full(hours, cap), 0, none_i, none_i, none_f)  # the cap
+    master.addRows(hours, np.full(hours, -inf), share, 0, none_i, none_i, none_f)  # the cap
     master.addRows(n, np.ones(n), np.ones(n), 0, none_i, none_i, none_f)  # Σ_j w_ij = 1
     k_rows = np.arange(hours, dtype=np.int32)
     master.addCols(hours, np.full(hours, ceiling / 1000.0), np.zeros(hours), np.full(hours, inf), hours,
@@ -313,7 +318,7 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
         iterations += 1
         power, cost = (np.asarray(a, dtype=float) for a in solve_priced(lam)[:2])
         priced = cost + power @ lam / 1000.0  # each home's min_P f(P) + λ·P
-        lower = float(priced.sum() - lam.sum() * cap / 1000.0)
+        lower = float(priced.sum() - lam @ share / 1000.0)
         gap = max(upper - lower, 0.0)
         bounds.append((upper, lower))
         if progress is not None:
@@ -337,7 +342,7 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     coordinated = np.zeros((n, hours))
     np.add.at(coordinated, owner_a, w[:, None] * np.asarray(schedules))
     final_cost = float(np.dot(w, costs))
-    over_kw = float(max(coordinated.sum(axis=0).max() - cap, 0.0))
+    over_kw = float(max((coordinated.sum(axis=0) - share).max(), 0.0))
     infeasible = ""
     if exhausted and over.max() > 1e-9 * cap:
         k = int(np.argmax(over))

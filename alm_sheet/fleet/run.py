@@ -152,9 +152,6 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
         where = f"{fleet.path}, line {home.line}"
         if key not in series:
             bad.append(BadHome(home.home_id, home.line, where, errors[key]))
-        elif options.fleet_peak_kw is not None and home.settings.min_part_load > 0:
-            bad.append(BadHome(home.home_id, home.line, where, "a part-load unit (min_part_load > 0, a MILP) cannot "
-                                                               "take part in the coordination of --fleet-peak-kw"))
         else:
             good.append(home)
     if not good and errors and not fleet.bad:  # the data, not the rows: e.g. a --start outside the files
@@ -237,9 +234,19 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
 
     options = result.options
     cap = float(options.fleet_peak_kw)
-    n_homes, n = len(homes), grid.n_hours
+    n = grid.n_hours
+    # Part-load units (a MILP: no prices-to-schedule LP) keep their uncoordinated plan; the cap
+    # carries their load, hour by hour, and the LP homes share what is left.
+    fixed = [h for h in homes if h.settings.min_part_load > 0]
+    homes = [h for h in homes if h.settings.min_part_load <= 0]
+    n_homes = len(homes)
     if not n_homes:
-        raise InputError("no home can be coordinated", where="--fleet-peak-kw")
+        raise InputError("no home can be coordinated (part-load units keep their plan)", where="--fleet-peak-kw")
+    fixed_load = np.zeros(n)
+    if fixed:
+        used = {(h.location, h.station) for h in fixed}
+        part = engine.map(run_chunk, [(0, fixed, {k: series[k] for k in used}, options.strategy, options.solver, n)])
+        fixed_load = part[0].load_program_kw
     td = [driving_temperature(h, series[(h.location, h.station)]) for h in homes]
     prices = [series[(h.location, h.station)].price_da for h in homes]
     cmins, cmaxs = zip(*(comfort(h, n) for h in homes))
@@ -287,7 +294,7 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
                                  progress=lambda it, gap: (bar.update(), bar.set_postfix(gap=f"${gap:.3g}")),
                                  lowest_kw=lowest, ceiling_per_mwh=price_ceiling_per_mwh(days),
                                  hour_label=lambda k: f"{grid.hour_start[a + k]:%Y-%m-%d %H:%M}",
-                                 keep_infeasible=True)
+                                 keep_infeasible=True, fixed_kw=fixed_load[a:b])
         unc_power = out.power_uncoordinated_kw if unc_days is None else solve_all(unc_days, None)[0]
         day_cost = 0.0  # Σ_i Δenergy cost_i + penalty_i · Δdiscomfort_i against the uncoordinated day
         for i, h in enumerate(homes):
@@ -308,8 +315,9 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
         result.coordination.append({"day": f"{grid.hour_start[a]:%Y-%m-%d}", "iterations": out.iterations,
                                     "converged": out.converged, "gap_usd": out.gap_usd,
                                     "coordination_cost_usd": day_cost,
-                                    "peak_kw": float(out.power_kw.sum(axis=0).max()), "infeasible": out.infeasible})
-        load[a:b] = out.power_kw.sum(axis=0)
+                                    "peak_kw": float((out.power_kw.sum(axis=0) + fixed_load[a:b]).max()),
+                                    "infeasible": out.infeasible})
+        load[a:b] = out.power_kw.sum(axis=0) + fixed_load[a:b]
         cap_price[a:b] = out.cap_price_per_mwh
     # Per home: the coordinated program replaces the uncoordinated one; the latter stays as columns.
     totals = result.totals
@@ -319,10 +327,14 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
     result.load_uncoordinated_kw = result.load_program_kw
     coordinated = {h.home_id: i for i, h in enumerate(homes)}
     sums = {"cost_program_usd": 0.0, "energy_program_kwh": 0.0, "discomfort_program_f_h": 0.0}
+    fixed_ids = {h.home_id for h in fixed}
     for c in range(result.n_chunks):
         for row in result.spool.get(c).rows:
             i = coordinated.get(row["home_id"])
             if i is None:
+                if row["home_id"] in fixed_ids:  # a part-load unit: its program as it ran
+                    for key in sums:
+                        sums[key] += row[key]
                 continue
             cost = float(kpi["cost"][i])
             result.overrides[row["home_id"]] = {
