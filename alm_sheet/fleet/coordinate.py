@@ -25,8 +25,8 @@ the homes just returned) is a lower bound on any schedule that holds it. It stop
 *duality gap* U − L ≤ ``tol`` × (coordination cost) + ``ABS_TOL_USD`` per home: the coordination
 cost (U − the uncoordinated plans' cost) is then the joint LP's within that, and λ is an optimal
 dual of the joint LP (unique wherever the joint LP's is). In practice the gap closes exactly
-(no schedule with a negative reduced cost is left) in 4–15 rounds on a binding cap, whatever the
-number of homes: the master has 24 cap rows; it grows by at most one column per home and round.
+(no schedule with a negative reduced cost is left), typically in 5–40 rounds on a binding cap,
+hardly depending on the number of homes: the master has 24 cap rows; it grows by at most one column per home and round.
 
 Why not ADMM (what this module did first): on these LPs each home's response to a price is
 bang-bang (a tie between hours of nearly the same price moves a whole unit), so sharing ADMM's
@@ -51,7 +51,7 @@ Pure: numpy and HiGHS; the home LPs are a callable, so the engine can run them o
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -134,10 +134,17 @@ def steps_chunk(days, rho, targets):
 ABS_TOL_USD = 1e-6  # $ per home: the duality gap's floor (the home LPs' own precision)
 
 
-def priced_step(day: HomeDay, lam_per_mwh=None):
+def priced_step(day: HomeDay, lam_per_mwh=None, soft_fallback=True):
     """Home ``day``'s own LP at its prices + ``lam_per_mwh`` (the cap's price per hour, $/MWh;
     None: none). Returns (P kW per hour, f(P) $: the schedule's energy cost at the home's own
-    prices + its discomfort penalty — the LP's objective without λ)."""
+    prices + its discomfort penalty — the LP's objective without λ, soft: bool).
+
+    A hard comfort zone the home cannot keep that day is planned with the soft zone, as the
+    uncoordinated day-ahead plan does (:func:`alm_sheet.mpc.day_ahead_plan`); ``soft`` says so
+    (``soft_fallback=False``: raise InfeasibleError instead). Whether the zone can be kept does
+    not depend on the prices, so a home-day falls back in every round or in none. P is clipped
+    to [p_min, p_max] and zeroed below 1e-9 kW as :func:`alm_sheet.plan.solve_power` does, so a
+    day the cap does not bind is the uncapped program exactly."""
     lp = day.lp()
     cols = lp.cols.power
     own_cost = lp.cost.copy()
@@ -147,21 +154,27 @@ def priced_step(day: HomeDay, lam_per_mwh=None):
     h.passModel(highs_model(lp))
     h.run()
     solution = highs_solution(h, lp)
+    if solution.status == "Infeasible" and soft_fallback and day.settings.hard_comfort:
+        soft = replace(day, settings=day.settings.with_values(comfort_mode="soft"))
+        power, cost, _ = priced_step(soft, lam_per_mwh, soft_fallback=False)
+        return power, cost, True
     if solution.status != OPTIMAL:
         if solution.status == "Infeasible":
             raise InfeasibleError("the comfort zone cannot be kept (comfort_mode is 'hard')")
         raise SolverError(f"HiGHS ended with status {solution.status} in a coordination step")
-    power = solution.x[cols].copy()
-    power[np.abs(power) < 1e-12] = 0.0
-    return power, float(own_cost @ solution.x)
+    s = day.settings
+    lo = 0.0 if s.min_part_load > 0 else s.p_min_kw
+    power = np.clip(solution.x[cols], lo, s.p_max_kw)
+    power[np.abs(power) < 1e-9] = 0.0
+    return power, float(own_cost @ solution.x), False
 
 
-def priced_chunk(days, lam_per_mwh=None):
-    """:func:`priced_step` of every home of a chunk: ((n_homes, hours) P kW, (n_homes,) f $).
-    A task: pure, the same bits wherever it runs."""
-    out = [priced_step(d, lam_per_mwh) for d in days]
-    power = np.array([p for p, _ in out], dtype=float).reshape(len(days), -1)
-    return power, np.array([c for _, c in out], dtype=float)
+def priced_chunk(days, lam_per_mwh=None, soft_fallback=True):
+    """:func:`priced_step` of every home of a chunk: ((n_homes, hours) P kW, (n_homes,) f $,
+    (n_homes,) bool: planned with the soft zone). A task: pure, the same bits wherever it runs."""
+    out = [priced_step(d, lam_per_mwh, soft_fallback) for d in days]
+    power = np.array([p for p, _, _ in out], dtype=float).reshape(len(days), -1)
+    return power, np.array([c for _, c, _ in out], dtype=float), np.array([f for _, _, f in out], dtype=bool)
 
 
 def lowest_load_kw(day: HomeDay):
@@ -213,6 +226,7 @@ class DayCoordination:
     gap_usd: float
     over_cap_kw: float
     bounds: list = field(default_factory=list)  # per round: (upper $, lower $)
+    infeasible: str = ""  # why no schedule holds the cap (``keep_infeasible``); "" when it is held
 
     @property
     def coordination_cost_usd(self):
@@ -221,29 +235,39 @@ class DayCoordination:
 
 def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol: float = DEFAULT_TOL,
                    max_iter: int = DEFAULT_MAX_ITER, progress=None, lowest_kw=None, ceiling_per_mwh=None,
-                   hour_label=None) -> DayCoordination:
+                   hour_label=None, keep_infeasible=False, fixed_kw=None) -> DayCoordination:
     """Hold Σ_i P_i(k) ≤ cap_kw on one day by column generation (see the module doc).
 
     ``solve_priced(lam)`` returns every home's :func:`priced_step` at the hourly prices + ``lam``
-    ($/MWh; None for the uncoordinated plans): ((N × H) kW, (N,) $). ``lowest_kw``: the homes'
+    ($/MWh; None for the uncoordinated plans): ((N × H) kW, (N,) $, ...) (what follows the first
+    two, e.g. :func:`priced_chunk`'s soft flags, is not used here). ``lowest_kw``: the homes'
     summed :func:`lowest_load_kw` (H), checked before any round; ``ceiling_per_mwh``: the
     overflow price (:func:`price_ceiling_per_mwh`); ``hour_label(k)`` names hour k in messages.
-    ``progress(round, gap_usd)`` is called after each round. Raises :class:`CapInfeasibleError`.
+    ``fixed_kw``: load per hour (H) of homes not coordinated (part-load units, whose MILP plan
+    stays as it is) that the cap must also carry: the homes share ``cap_kw − fixed_kw``.
+    ``progress(round, gap_usd)`` is called after each round. Raises :class:`CapInfeasibleError`:
+    at once for the lowest load, and after the rounds when overflow is left at the price ceiling —
+    unless ``keep_infeasible``: the day is then returned with the master's last schedules (the
+    least cost with the overflow priced at the ceiling: as near the cap as the homes can get),
+    ``converged`` False and the reason in ``infeasible``.
     """
     import highspy
 
     n, hours, cap = int(n_homes), int(n_hours), float(cap_kw)
+    fixed = np.zeros(hours) if fixed_kw is None else np.asarray(fixed_kw, dtype=float)
+    share = cap - fixed  # what the coordinated homes may draw, kW per hour
     label = hour_label or (lambda k: f"hour {k}")
     if lowest_kw is not None:
-        low = np.asarray(lowest_kw, dtype=float)
+        low = np.asarray(lowest_kw, dtype=float) + fixed
         if np.any(low > cap * (1 + 1e-9)):
             k = int(np.argmax(low - cap))
+            fixed_text = f", {fixed[k]:,.4g} kW of it part-load units' fixed plans" if fixed[k] > 0 else ""
             raise CapInfeasibleError(f"{label(k)}: the homes' lowest possible load is {low[k]:,.4g} kW > cap "
-                                     f"{cap:,.4g} kW (their p_min_kw, or what their ramp limit allows); no "
-                                     f"schedule can hold it")
-    power, cost = (np.asarray(a, dtype=float) for a in solve_priced(None))
+                                     f"{cap:,.4g} kW (their p_min_kw, or what their ramp limit allows{fixed_text}); "
+                                     f"no schedule can hold it")
+    power, cost = (np.asarray(a, dtype=float) for a in solve_priced(None)[:2])
     plain, plain_cost = power.copy(), float(cost.sum())
-    if np.all(power.sum(axis=0) <= cap * (1 + 1e-9)):
+    if np.all(power.sum(axis=0) <= share + 1e-9 * cap):
         return DayCoordination(power, plain, np.zeros(hours), 0, True, plain_cost, plain_cost, 0.0, 0.0)
     ceiling = float(ceiling_per_mwh) if ceiling_per_mwh is not None else 1e9
     inf = highspy.kHighsInf
@@ -254,7 +278,7 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     master.setOptionValue("dual_feasibility_tolerance", 1e-7)
     master.setOptionValue("simplex_strategy", 4)  # primal: new columns leave the last basis primal feasible
     none_i, none_f = np.zeros(0, dtype=np.int32), np.zeros(0)
-    master.addRows(hours, np.full(hours, -inf), np.full(hours, cap), 0, none_i, none_i, none_f)  # the cap
+    master.addRows(hours, np.full(hours, -inf), share, 0, none_i, none_i, none_f)  # the cap
     master.addRows(n, np.ones(n), np.ones(n), 0, none_i, none_i, none_f)  # Σ_j w_ij = 1
     k_rows = np.arange(hours, dtype=np.int32)
     master.addCols(hours, np.full(hours, ceiling / 1000.0), np.zeros(hours), np.full(hours, inf), hours,
@@ -292,9 +316,9 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
         if iterations >= max_iter:
             break
         iterations += 1
-        power, cost = (np.asarray(a, dtype=float) for a in solve_priced(lam))
+        power, cost = (np.asarray(a, dtype=float) for a in solve_priced(lam)[:2])
         priced = cost + power @ lam / 1000.0  # each home's min_P f(P) + λ·P
-        lower = float(priced.sum() - lam.sum() * cap / 1000.0)
+        lower = float(priced.sum() - lam @ share / 1000.0)
         gap = max(upper - lower, 0.0)
         bounds.append((upper, lower))
         if progress is not None:
@@ -318,14 +342,16 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     coordinated = np.zeros((n, hours))
     np.add.at(coordinated, owner_a, w[:, None] * np.asarray(schedules))
     final_cost = float(np.dot(w, costs))
-    over_kw = float(max(coordinated.sum(axis=0).max() - cap, 0.0))
+    over_kw = float(max((coordinated.sum(axis=0) - share).max(), 0.0))
+    infeasible = ""
     if exhausted and over.max() > 1e-9 * cap:
         k = int(np.argmax(over))
-        raise CapInfeasibleError(f"{label(k)}: no schedule of the homes holds the cap {cap:,.4g} kW: the load stays "
-                                 f"{over[k]:,.4g} kW over it at a price of {ceiling:,.4g} $/MWh (a home with a hard "
-                                 f"comfort zone?)")
+        infeasible = (f"{label(k)}: no schedule of the homes holds the cap {cap:,.4g} kW: the load stays "
+                      f"{over[k]:,.4g} kW over it at a price of {ceiling:,.4g} $/MWh (a home with a hard comfort zone?)")
+        if not keep_infeasible:
+            raise CapInfeasibleError(infeasible)
     return DayCoordination(coordinated, plain, lam, iterations, converged, final_cost, plain_cost,
-                           float(gap) if np.isfinite(gap) else 0.0, over_kw, bounds)
+                           float(gap) if np.isfinite(gap) else 0.0, over_kw, bounds, infeasible)
 
 
 # --------------------------------------------------------------------------- the joint LP
