@@ -12,7 +12,6 @@ from ..solvers import SOLVER_CHOICES
 
 def register(subparsers):
     from ..fleet.coordinate import DEFAULT_MAX_ITER, DEFAULT_TOL
-    from ..fleet.run import DEFAULT_CHUNK_SIZE
     from ..fleet.simulate import STRATEGIES
 
     p = subparsers.add_parser("fleet", help="run a fleet of homes (FLEET.csv) on a Dask cluster; "
@@ -37,7 +36,8 @@ def register(subparsers):
     where.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this running Dask scheduler")
     where.add_argument("--workers", type=int, help="local cluster of N worker processes (default: CPU count; "
                                                    "0: in this process)")
-    p.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, help="homes per task (default %(default)s)")
+    p.add_argument("--chunk-size", type=int, help="homes per task (default: about 100 home-days per task, at least "
+                                                  "32 tasks; never depends on the workers)")
     p.add_argument("-o", "--output", required=True, metavar="fleet.xlsx", help="summary workbook")
     p.add_argument("--hourly", metavar="fleet_hourly.parquet",
                    help="aggregate hourly load (Parquet; CSV when it ends in .csv; default: next to -o, .parquet)")
@@ -77,7 +77,7 @@ def cmd_fleet(args):
                            timezone=args.timezone, progress=not args.no_progress)
         info = {"fleet": args.fleet, "prices": "; ".join(args.prices), "weather": args.weather,
                 "start": args.start, "days": args.days, "strategy": args.strategy, "engine": result.engine,
-                "chunk_size": args.chunk_size}
+                "chunk_size": result.totals["chunk_size"]}
         # All three outputs or none: the temp files of two are made before the third is written.
         with atomic_path(homes_target) as homes_tmp, atomic_path(hourly_target) as hourly_tmp:
             write_scorecard_file(result, homes_tmp)

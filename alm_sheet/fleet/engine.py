@@ -16,9 +16,21 @@ so the client's memory stays flat however large the fleet is.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import uuid
+
+# Dask's housekeeping, set for a batch of solver tasks: no statistical profiler sampling every
+# worker's stack each 10 ms, event-loop health ticks and memory/system monitors every 1-5 s
+# instead of every 20-500 ms. An idle 2-worker LocalCluster burns ~17 % of one core on them
+# (client + scheduler + nannies + workers), ~2 % with these. They change no result.
+QUIET_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 
 class TaskFailure:
@@ -58,23 +70,30 @@ class DaskEngine:
     """Chunks as Dask tasks on a LocalCluster (``workers``) or a running scheduler (``scheduler``)."""
 
     def __init__(self, scheduler=None, workers=None, timeout_s=30):
+        import dask
         from distributed import Client, LocalCluster
 
         from ..errors import InputError
 
         self.cluster = None
-        if scheduler:
-            try:
-                self.client = Client(scheduler, timeout=timeout_s)
-            except (OSError, TimeoutError, ValueError) as exc:
-                raise InputError(f"cannot reach the Dask scheduler: {exc}", where="--scheduler") from None
-            self.name = f"scheduler {scheduler}"
-        else:
-            n = workers or os.cpu_count() or 1
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                        silence_logs=logging.CRITICAL)
-            self.client = Client(self.cluster)
-            self.name = f"local cluster of {n} worker process{'es' if n > 1 else ''}"
+        # Set for the engine's life: the LocalCluster's workers are spawned with this config.
+        self._config = dask.config.set(QUIET_CONFIG)
+        try:
+            if scheduler:
+                try:
+                    self.client = Client(scheduler, timeout=timeout_s)
+                except (OSError, TimeoutError, ValueError) as exc:
+                    raise InputError(f"cannot reach the Dask scheduler: {exc}", where="--scheduler") from None
+                self.name = f"scheduler {scheduler}"
+            else:
+                n = workers or os.cpu_count() or 1
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                            silence_logs=logging.CRITICAL)
+                self.client = Client(self.cluster)
+                self.name = f"local cluster of {n} worker process{'es' if n > 1 else ''}"
+        except BaseException:
+            self._config.__exit__(None, None, None)
+            raise
         self.token = uuid.uuid4().hex[:12]  # task keys of this run never collide with another's
         # Import the solver stack on every worker now, not inside the first tasks' time; a worker
         # without alm-sheet (or another version's) says so here, before any task.
@@ -89,9 +108,19 @@ class DaskEngine:
     def n_workers(self):
         return max(1, sum(self.client.nthreads().values()))
 
+    def _submit(self, func, batch, prefix):
+        """One ``client.map`` for a batch of (index, args): one graph and one scheduler update for
+        the batch instead of one per task (each costs ~2-3 ms of client + scheduler CPU)."""
+        indices = [index for index, _ in batch]
+        columns = list(zip(*(args for _, args in batch)))  # map takes one iterable per parameter
+        keys = [f"{func.__name__}-{self.token}-{prefix}-{index}" for index in indices]
+        return self.client.map(func, *columns, key=keys, pure=False), indices
+
     def stream(self, func, tasks, window=None):
         """Yield (index, result) as tasks complete; at most ``window`` tasks in flight (default
-        4 per worker thread). ``tasks``: iterable of (index, args)."""
+        4 per worker thread), topped up in batches of at least half the window; the results of
+        the tasks finished together are fetched in one call. ``tasks``: iterable of
+        (index, args), every args of the same length."""
         from distributed import as_completed
 
         window = window or 4 * self.n_workers
@@ -101,34 +130,43 @@ class DaskEngine:
         index_of = {}
         done = set()
 
-        def submit_next():
-            for index, args in tasks:
-                future = self.client.submit(func, *args, key=f"{func.__name__}-{self.token}-{run}-{index}", pure=False)
-                index_of[future.key] = index
-                pending.add(future)
-                return True
-            return False
+        def top_up(in_flight):
+            batch = list(itertools.islice(tasks, window - in_flight))
+            if not batch:
+                return in_flight
+            futures, indices = self._submit(func, batch, run)
+            index_of.update(zip((f.key for f in futures), indices))
+            pending.update(futures)
+            return in_flight + len(futures)
 
-        for _ in range(window):
-            if not submit_next():
-                break
-        for future in pending:
-            index = index_of.pop(future.key)
+        in_flight = top_up(0)
+        for batch in pending.batches():  # the futures finished since the last batch
+            finished = [f for f in batch if f.status == "finished"]
             try:
-                result = future.result()
-            except Exception as exc:  # noqa: BLE001 - failed for good (e.g. KilledWorker): the caller reports it
-                result = TaskFailure(f"{type(exc).__name__}: {exc}")
-            future.release()
-            if index not in done:  # each chunk once, whatever the scheduler did
-                done.add(index)
-                yield index, result
-            submit_next()
+                values = dict(zip((f.key for f in finished), self.client.gather(finished))) if finished else {}
+            except Exception:  # noqa: BLE001 - e.g. a result lost with its worker since: one by one below
+                values = {}
+            for future in batch:
+                index = index_of.pop(future.key)
+                if future.key in values:
+                    result = values.pop(future.key)
+                else:
+                    try:
+                        result = future.result()
+                    except Exception as exc:  # noqa: BLE001 - failed for good (e.g. KilledWorker): the caller reports it
+                        result = TaskFailure(f"{type(exc).__name__}: {exc}")
+                future.release()
+                in_flight -= 1
+                if index not in done:  # each chunk once, whatever the scheduler did
+                    done.add(index)
+                    yield index, result
+            if in_flight <= window // 2:
+                in_flight = top_up(in_flight)
 
     def map(self, func, arg_lists):
         """Run every task and return the results in order (one coordination iteration)."""
         self.token_round = getattr(self, "token_round", 0) + 1
-        futures = [self.client.submit(func, *args, key=f"{func.__name__}-{self.token}-{self.token_round}-{i}",
-                                      pure=False) for i, args in enumerate(arg_lists)]
+        futures, _ = self._submit(func, list(enumerate(arg_lists)), self.token_round)
         try:
             return self.client.gather(futures)
         finally:
@@ -139,8 +177,11 @@ class DaskEngine:
         try:
             self.client.close()
         finally:
-            if self.cluster is not None:
-                self.cluster.close()
+            try:
+                if self.cluster is not None:
+                    self.cluster.close()
+            finally:
+                self._config.__exit__(None, None, None)
 
     def __enter__(self):
         return self

@@ -4,8 +4,9 @@ cap, and hand the outputs what they need — with the client's memory flat in th
 1. FLEET.csv (:mod:`.homes`); bad rows become reported homes.
 2. One series per (location, station) (:mod:`.series`); homes whose data cannot be loaded are
    reported the same way.
-3. The good homes in chunks of ``chunk_size`` (fixed, not tied to the number of workers, so a
-   local run and a cluster run compute exactly the same tasks) run on the engine; each chunk's
+3. The good homes in chunks of ``chunk_size`` homes (given, or :func:`auto_chunk_size` of the
+   number of good homes and days: never tied to the number of workers, so an in-process, a local
+   and a cluster run compute exactly the same tasks) run on the engine; each chunk's
    result is pickled into the spool folder as it completes (:class:`Spool`), keyed by chunk index,
    so a chunk run twice (a worker lost mid-task) is stored once.
 4. The aggregate is summed from the spool in chunk order (the same bits whatever order the tasks
@@ -16,6 +17,7 @@ cap, and hand the outputs what they need — with the client's memory flat in th
 
 from __future__ import annotations
 
+import math
 import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +32,24 @@ from .homes import BadHome, read_fleet
 from .series import load_fleet_series
 from .simulate import STRATEGIES, comfort, discomfort, driving_temperature, failed_row, run_chunk, simulate_day
 
-DEFAULT_CHUNK_SIZE = 20
+# Homes per task when none is given (see auto_chunk_size).
+TASK_HOME_DAYS = 100
+MIN_TASKS = 32
+
+
+def auto_chunk_size(n_homes: int, days: int) -> int:
+    """Homes per task: about ``TASK_HOME_DAYS`` home-days per task, fewer homes when the fleet
+    would give fewer than ``MIN_TASKS`` tasks.
+
+    Why: Dask costs ~2-3 ms of client + scheduler CPU per task (graph, scheduler transitions,
+    messages, result transfer) and, on a LocalCluster, that CPU is taken from the cores the
+    workers use. A day-ahead home-day is ~1.3-2 ms of LP, so 100 home-days per task (~0.15-0.2
+    s) keep that cost at ~1-2 % of the work (20-home tasks: ~10 %), while ≥ 32 tasks still
+    spread a small fleet over the workers. It depends on the fleet and the days only, never on
+    the workers: every engine runs the same tasks, so the numbers are the same bits.
+    """
+    per_task = math.ceil(TASK_HOME_DAYS / max(1, int(days)))
+    return max(1, min(per_task, math.ceil(n_homes / MIN_TASKS)))
 
 
 @dataclass(frozen=True)
@@ -40,7 +59,7 @@ class FleetOptions:
     fleet_peak_kw: Optional[float] = None
     tol: float = DEFAULT_TOL  # ADMM stopping tolerance, relative to the cap
     max_iter: int = DEFAULT_MAX_ITER
-    chunk_size: int = DEFAULT_CHUNK_SIZE
+    chunk_size: Optional[int] = None  # homes per task; None: auto_chunk_size(homes, days)
 
     def validate(self):
         if self.strategy not in STRATEGIES:
@@ -57,7 +76,7 @@ class FleetOptions:
                              where="--coordination-tol")
         if self.max_iter < 1:
             raise InputError(f"the iteration limit must be >= 1, got {self.max_iter}", where="--max-iterations")
-        if self.chunk_size < 1:
+        if self.chunk_size is not None and self.chunk_size < 1:
             raise InputError(f"the chunk size must be >= 1 home, got {self.chunk_size}", where="--chunk-size")
         return self
 
@@ -158,7 +177,7 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
         raise InputError(f"no home can run; the first: {first}" if first else "no homes", where=str(fleet_path))
     grid = next(iter(series.values()))
     n = grid.n_hours
-    size = options.chunk_size
+    size = options.chunk_size or auto_chunk_size(len(good), days)
     chunks = [good[i:i + size] for i in range(0, len(good), size)]
     spool = Spool(spool_dir)
 
@@ -206,7 +225,7 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
                 totals[key] += row[key]
     price = price_sum / max(n_ok, 1)
     totals.update(homes=n_ok, homes_failed=len(bad) + failed_at_run, homes_in_file=len(fleet.homes) + len(fleet.bad),
-                  home_days=n_ok * int(days), hours=n, strategy=options.strategy,
+                  home_days=n_ok * int(days), hours=n, strategy=options.strategy, chunk_size=size,
                   seconds_data=t_homes - t_start, seconds_homes=t_done - t_homes)
     result = FleetResult(str(fleet_path), options, grid.hour_start, price, load_b, load_p, None, None, len(chunks),
                          spool, bad, totals, engine=getattr(engine, "name", ""))
@@ -235,7 +254,7 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
     kpi = {k: np.zeros(n_homes) for k in ("cost", "energy", "peak", "discomfort")}
     load = np.zeros(n)
     cap_price = np.zeros(n)
-    size = options.chunk_size
+    size = options.chunk_size or auto_chunk_size(n_homes, 1)  # one day at a time
     spans = [(i, min(i + size, n_homes)) for i in range(0, n_homes, size)]
     day = grid.day
     for d in np.unique(day):
