@@ -92,12 +92,15 @@ class Spool:
         return self.folder / f"chunk_{index:07d}.pkl"
 
     def put(self, index, result):
+        return self.put_pickled(index, pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL))
+
+    def put_pickled(self, index, blob: bytes):
+        """Store a result already pickled (as a worker sends it)."""
         target = self.path(index)
         if target.exists():
             return False  # the same chunk again (re-run after a lost worker): stored once
         tmp = target.with_suffix(".tmp")
-        with open(tmp, "wb") as fh:
-            pickle.dump(result, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        tmp.write_bytes(blob)
         tmp.replace(target)
         return True
 
@@ -190,7 +193,7 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
 
     t_homes = time.perf_counter()
     with tqdm(total=len(good), unit="home", desc="fleet", disable=None if progress else True) as bar:
-        for index, result in engine.stream(run_chunk, tasks()):
+        for index, result in engine.stream(run_chunk, tasks(), packed=True):
             if isinstance(result, TaskFailure):
                 homes = chunks[index]
                 from .simulate import ChunkResult
@@ -198,7 +201,9 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
                 result = ChunkResult(index, [failed_row(h.home_id, h.line, h.location,
                                                         f"the task failed on the cluster: {result}") for h in homes],
                                      np.zeros(n), np.zeros(n), np.zeros(n), 0)
-            spool.put(index, result)
+                spool.put(index, result)
+            else:
+                spool.put_pickled(index, result)
             bar.update(len(chunks[index]))
             if on_chunk is not None:
                 on_chunk(index)
