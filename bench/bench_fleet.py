@@ -1,17 +1,35 @@
 """Fleet throughput, scaling, memory and coordination, side by side in one run.
 
-    python bench/bench_fleet.py            # full: 1,000 home-days at 1 and 2 workers, 10,000 home-days,
-                                           # peak memory 1,000 vs 10,000 home-days, the cap on 1,000 homes × 24 h
-    python bench/bench_fleet.py --quick    # 10× smaller (scaling on 200 home-days; about a minute)
+    python bench/bench_fleet.py            # full: scaling on 10,000 home-days at 1 and 2 workers (3 runs
+                                           # each), peak memory 1,000 vs 10,000 home-days, the cap on 1,000 homes × 24 h
+    python bench/bench_fleet.py --quick    # 10× smaller (about a minute; a smoke test, not a measurement)
+    python bench/bench_fleet.py --chunk-size 20   # the same with a fixed chunk size (the old default)
 
 Each measurement runs `run_fleet` in a fresh child process (so its peak RSS is its own) on a
 fleet drawn by samples/fleet/build_fleet.py (seeded) with the real ERCOT samples, day-ahead
-strategy, chunks of 20 homes, a LocalCluster of N worker processes (started before the clock).
-Throughput: home-days per second of the homes' tasks (reading the price and weather files in
-the client is timed apart), min and median of --repeat runs; scaling = 2-worker / 1-worker
-rate (target ≥ 1.8 on 2 free cores). Memory: the client's peak RSS (ru_maxrss; the workers are
-other processes and hold one chunk each) for 1,000 vs 10,000 home-days, through the run and the
-three outputs (scorecard CSV, hourly Parquet, workbook) (target within 20 %).
+strategy, the default chunking (about 100 home-days per task, see
+`alm_sheet.fleet.run.auto_chunk_size`), a LocalCluster of N worker processes.
+
+Throughput: home-days per second of the homes' tasks, min and median of --repeat runs; scaling
+= 2-worker / 1-worker median rate (target ≥ 1.8 on 2 free cores). Both worker counts get the
+same workload and the same warm-up: the cluster is started and a 200-home fleet is run on it
+before the clock (worker imports, the first HiGHS solves), then the measured fleet. Reading the
+price and weather files in the client is timed apart (not counted). The scaling fleet is
+10,000 home-days (1,000 in --quick): the fixed costs of a run (the last task of each worker
+ending at a different time, the first tasks' start) are ~1 % of it, ~2 % on 5,000 and ~10 % on
+1,000, where they hid the workers' scaling.
+
+CPU (much less noisy than wall time on a shared machine): the client process's CPU per
+home-day during the homes' tasks (this includes the LocalCluster's scheduler and nannies, which
+run in the client process and share the workers' cores) and the worker processes' CPU per
+home-day (psutil); "busy" = worker CPU / (workers × wall time). With 1 worker the client has
+the other core to itself; with 2 it takes its CPU from the workers, so the best scaling is about
+2 / (1 + client / workers CPU).
+
+Memory: the client's peak RSS (ru_maxrss; the workers are other processes and hold one chunk
+each) for 1,000 vs 10,000 home-days, through the run and the three outputs (scorecard CSV,
+hourly Parquet, workbook) (target within 20 %); the 10,000 home-day figure is the largest of the
+2-worker scaling runs.
 """
 
 import argparse
@@ -30,33 +48,38 @@ sys.path.insert(0, str(ROOT))
 PRICES = ROOT / "samples" / "prices" / "ercot_hubs_DA_RT_hourly_2020-2024_JunSep.csv"
 WEATHER = ROOT / "samples" / "weather" / "ercot_houston_dallas_temperature_hourly_2020-2024_JunSep_plus_winter_events.csv"
 START = "2023-08-01"
+WARM_UP_HOMES = 200
 
 
 def child(args):
+    import psutil
+
     from alm_sheet.fleet.engine import make_engine
     from alm_sheet.fleet.run import FleetOptions, run_fleet
 
-    import contextlib
+    options = FleetOptions(fleet_peak_kw=args.cap, chunk_size=args.chunk_size)
+    me = psutil.Process()
 
-    options = FleetOptions(fleet_peak_kw=args.cap)
+    def workers_cpu_s():
+        total = 0.0
+        for p in me.children(recursive=True):
+            try:
+                t = p.cpu_times()
+                total += t.user + t.system
+            except psutil.Error:
+                pass
+        return total
+
     with tempfile.TemporaryDirectory() as spool, make_engine(None, args.workers) as engine:
-        # The workers' own compute time per task (Dask's task stream), to tell a busy machine
-        # (tasks take longer) from a client that cannot feed the workers (workers idle).
-        if hasattr(engine, "client"):
-            from distributed import get_task_stream
-
-            stream = get_task_stream(client=engine.client)
-        else:
-            stream = contextlib.nullcontext()
-        with stream as ts:
-            t0 = time.perf_counter()
-            result = run_fleet(args.fleet, [str(PRICES)], str(WEATHER), START, args.days, options, engine, spool,
-                               progress=False)
-            elapsed = time.perf_counter() - t0
-        compute = 0.0
-        if ts is not None:
-            for task in ts.data:
-                compute += sum(s["stop"] - s["start"] for s in task.get("startstops", ()) if s["action"] == "compute")
+        # Warm-up, not measured (the same for every worker count).
+        run_fleet(args.warm_up, [str(PRICES)], str(WEATHER), START, 1, FleetOptions(chunk_size=args.chunk_size),
+                  engine, Path(spool) / "warm", progress=False)
+        w0 = workers_cpu_s()
+        t0 = time.perf_counter()
+        result = run_fleet(args.fleet, [str(PRICES)], str(WEATHER), START, args.days, options, engine,
+                           Path(spool) / "run", progress=False)
+        elapsed = time.perf_counter() - t0
+        cpu_workers = workers_cpu_s() - w0  # the data reading is client-only: this is the homes' tasks
         rows = sum(1 for _ in result.rows())
         # The outputs too: the client's memory must stay flat through them as well.
         from alm_sheet.fleet.outputs import write_hourly, write_scorecard_csv, write_workbook
@@ -66,33 +89,37 @@ def child(args):
         write_hourly(result, Path(spool) / "out_hourly.parquet")
         write_workbook(result, Path(spool) / "out.xlsx")
         seconds_outputs = time.perf_counter() - t1
-    out = {"seconds": result.totals["seconds_homes"], "seconds_total": elapsed,
-           "seconds_data": result.totals["seconds_data"], "seconds_outputs": seconds_outputs, "home_days": result.totals["home_days"], "rows": rows,
-           "peak_program": float(result.load_program_kw.max()), "compute_s": compute,
+    t = result.totals
+    out = {"seconds": t["seconds_homes"], "seconds_total": elapsed, "seconds_data": t["seconds_data"],
+           "seconds_outputs": seconds_outputs, "home_days": t["home_days"], "rows": rows, "chunk_size": t["chunk_size"],
+           "tasks": result.n_chunks, "peak_program": float(result.load_program_kw.max()),
+           "cpu_client_s": t["cpu_client_homes_s"], "cpu_workers_s": cpu_workers,
            "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
     if args.cap:
-        out.update(iterations=result.totals["coordination_iterations"],
-                   seconds_coordination=result.totals["seconds_coordination"],
-                   converged=result.totals["coordination_converged"],
+        out.update(iterations=t["coordination_iterations"], seconds_coordination=t["seconds_coordination"],
+                   converged=t["coordination_converged"],
                    peak_before=float(result.load_uncoordinated_kw.max()), peak_after=float(result.load_program_kw.max()))
     print(json.dumps(out))
 
 
-def run_child(fleet, days, workers, cap=None):
-    cmd = [sys.executable, __file__, "--child", "--fleet", str(fleet), "--days", str(days), "--workers", str(workers)]
+def run_child(fleet, warm_up, days, workers, cap=None, chunk_size=None):
+    cmd = [sys.executable, __file__, "--child", "--fleet", str(fleet), "--warm-up", str(warm_up), "--days", str(days),
+           "--workers", str(workers)]
     if cap:
         cmd += ["--cap", str(cap)]
+    if chunk_size:
+        cmd += ["--chunk-size", str(chunk_size)]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def make_fleet(folder, homes):
+def make_fleet(folder, homes, seed=13):
     sys.path.insert(0, str(ROOT / "samples" / "fleet"))
     import build_fleet
 
-    path = Path(folder) / f"fleet_{homes}.csv"
-    build_fleet.write(path, build_fleet.draw(homes, 13))
+    path = Path(folder) / f"fleet_{homes}_{seed}.csv"
+    build_fleet.write(path, build_fleet.draw(homes, seed))
     return path
 
 
@@ -100,8 +127,10 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeat", type=int, default=None)
+    ap.add_argument("--chunk-size", type=int, default=None, help="homes per task (default: the run's auto chunking)")
     ap.add_argument("--child", action="store_true")
     ap.add_argument("--fleet")
+    ap.add_argument("--warm-up")
     ap.add_argument("--days", type=int)
     ap.add_argument("--workers", type=int)
     ap.add_argument("--cap", type=float)
@@ -110,45 +139,51 @@ def main():
         return child(args)
     scale = 10 if args.quick else 1
     repeat = args.repeat or (2 if args.quick else 3)
+    chunk = args.chunk_size
     print(f"bench_fleet ({'quick' if args.quick else 'full'}): {os.cpu_count()} CPUs, load average "
-          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} at start")
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} at start"
+          + (f", chunk size {chunk}" if chunk else ""))
     with tempfile.TemporaryDirectory() as folder:
         small = make_fleet(folder, 1000 // scale)  # 1,000 home-days in one day
         big = make_fleet(folder, 10000 // scale)  # 10,000 home-days in one day
+        warm = make_fleet(folder, WARM_UP_HOMES, seed=7)
 
-        # Scaling on 5,000 home-days (about 5-10 s a run): on 1,000 the first tasks' warm-up and the
-        # client's share of the 2 cores weigh enough to hide the workers' scaling.
-        scaling = make_fleet(folder, 200) if args.quick else make_fleet(folder, 5000)
+        runs = {}
         rates = {}
         for workers in (1, 2):
-            runs = [run_child(scaling, 1, workers) for _ in range(repeat)]
-            rates[workers] = [r["home_days"] / r["seconds"] for r in runs]
-            busy = statistics.median(r["compute_s"] / r["seconds"] / workers for r in runs)
-            per = statistics.median(r["compute_s"] / r["home_days"] * 1000 for r in runs)
-            print(f"  {runs[0]['home_days']:>6} home-days, {workers} worker(s): "
-                  f"min {min(rates[workers]):7.1f}  median {statistics.median(rates[workers]):7.1f} home-days/s; "
-                  f"workers busy {busy:.0%} of the time, {per:.2f} ms of task time per home-day")
+            runs[workers] = [run_child(big, warm, 1, workers, chunk_size=chunk) for _ in range(repeat)]
+            rs = runs[workers]
+            rates[workers] = [r["home_days"] / r["seconds"] for r in rs]
+            busy = statistics.median(r["cpu_workers_s"] / r["seconds"] / workers for r in rs)
+            client = statistics.median(r["cpu_client_s"] / r["home_days"] * 1000 for r in rs)
+            per = statistics.median(r["cpu_workers_s"] / r["home_days"] * 1000 for r in rs)
+            print(f"  {rs[0]['home_days']:>6} home-days, {workers} worker(s): "
+                  f"min {min(rates[workers]):7.1f}  median {statistics.median(rates[workers]):7.1f} home-days/s "
+                  f"({rs[0]['tasks']} tasks of {rs[0]['chunk_size']} homes); CPU per home-day: client {client:.3f} ms, "
+                  f"workers {per:.3f} ms (busy {busy:.0%})")
         ratio = statistics.median(rates[2]) / statistics.median(rates[1])
-        print(f"  scaling 2 vs 1 workers: {ratio:.2f}× (target >= 1.8× on 2 free cores)")
+        ratio_min = min(rates[2]) / min(rates[1])
+        print(f"  scaling 2 vs 1 workers: {ratio:.2f}× on the medians, {ratio_min:.2f}× on the minima "
+              f"(target >= 1.8× on 2 free cores)")
 
-        m_small = run_child(small, 1, 2)
-        m_big = run_child(big, 1, 2)
+        m_small = run_child(small, warm, 1, 2, chunk_size=chunk)
+        m_big = max(runs[2], key=lambda r: r["rss_mb"])
+        seconds_big = statistics.median(r["seconds"] for r in runs[2])
         print(f"  loading prices and weather (2 locations, client): {m_big['seconds_data']:.1f} s, not counted above")
-        print(f"  {m_big['home_days']} home-days on 2 workers: {m_big['seconds']:.1f} s "
-              f"({m_big['home_days'] / m_big['seconds']:.1f} home-days/s), {m_big['rows']} scorecard rows; "
+        print(f"  {m_big['home_days']} home-days on 2 workers: {seconds_big:.1f} s median "
+              f"({m_big['home_days'] / seconds_big:.1f} home-days/s), {m_big['rows']} scorecard rows; "
               f"writing the outputs {m_big['seconds_outputs']:.1f} s")
         print(f"  client peak RSS: {m_small['home_days']} home-days {m_small['rss_mb']:.1f} MB, "
               f"{m_big['home_days']} home-days {m_big['rss_mb']:.1f} MB: ratio {m_big['rss_mb'] / m_small['rss_mb']:.3f} "
               f"(target <= 1.20)")
 
         homes = 1000 // scale
-        free = m_small
         # A cap at 85 % of the uncoordinated program's peak (the day's rebound).
         cap = 0.85 * m_small["peak_program"]
-        c = run_child(small, 1, 2, cap=cap)
+        c = run_child(small, warm, 1, 2, cap=cap, chunk_size=chunk)
         print(f"  cap on {homes} homes × 24 h at {cap:,.0f} kW (85 % of the {m_small['peak_program']:,.0f} kW peak): "
               f"{c['iterations']} ADMM iterations, {c['seconds_coordination']:.1f} s on 2 workers, converged {c['converged']}, "
-              f"peak after {c['peak_after']:,.1f} kW (the uncoordinated homes: {free['seconds']:.1f} s)")
+              f"peak after {c['peak_after']:,.1f} kW (the uncoordinated homes: {m_small['seconds']:.1f} s)")
     print(f"  load average at end {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 

@@ -378,3 +378,86 @@ def test_coordination_on_the_cluster_gives_the_local_numbers(tmp_path, cluster):
     assert _numbers(remote) == _numbers(local)
     assert remote.cap_price_per_mwh.tolist() == local.cap_price_per_mwh.tolist()
     assert remote.coordination == local.coordination
+
+
+# One home's ADMM step from the 1,000-home bench fleet (build_fleet seed 13, 2023-08-01, cap at
+# 85 % of the peak) on which HiGHS's active-set QP cycles with its default regularization (1e-7).
+CYCLING_RHO = 0.018768329192703707
+CYCLING_TARGET_KW = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.799, 1.992184177916242, 1.2555916785318773,
+                     1.5387596899224858, 1.6839740547381694, 1.6839740547381694, 1.9090563202024995, 0.0, 0.0,
+                     0.6815865273171338, 2.2473377322610704, 0.0, 0.9465523006113271, 0.8498014554659062,
+                     0.690065654168653, 0.5448512893529562]
+
+
+def _cycling_home_day():
+    from alm_sheet.fleet.coordinate import HomeDay
+    from alm_sheet.settings import Settings
+
+    s = Settings(epsilon=0.9146, gamma_f_per_kw=-12.642, p_max_kw=2.799, t_initial_f=76.0, t_set_f=76.0,
+                 comfort_min_f=73.94, comfort_max_f=79.07)
+    price = [24.63, 21.8, 18.13, 18.02, 17.97, 19.12, 17.01, 16.26, 17.0, 18.95, 22.17, 32.76, 44.25, 64.0, 93.09,
+             118.72, 135.0, 132.92, 108.89, 194.01, 141.54, 43.39, 33.51, 28.56]
+    td = [84.214, 82.37819999999999, 80.5424, 78.7066, 77.69691, 77.69691, 76.8708, 79.53271000000001, 83.38789,
+          85.95801, 89.81318999999999, 93.393, 95.22879999999999, 95.22879999999999, 98.07428999999999, 99.91009,
+          98.9004, 98.07428999999999, 96.05491, 95.22879999999999, 91.64899, 89.81318999999999, 87.79381000000001,
+          85.95801]
+    return HomeDay(s, np.array(price), np.array(td), np.full(24, 73.94), np.full(24, 79.07), 76.0, None)
+
+
+def _step_objective(day, rho, target, power):
+    """f(P) + ρ/2‖P − target‖² (up to a constant) of a home step, independently of home_step:
+    the home's LP with P fixed (HiGHS picks the best temperatures/slacks) plus the quadratic."""
+    from alm_sheet.solvers import highs_model, highs_solution, new_highs
+
+    lp = day.lp()
+    cols = lp.cols.power
+    lp.cost[cols] = lp.cost[cols] - rho * np.asarray(target)
+    lp.col_lower[cols] = lp.col_upper[cols] = power
+    h = new_highs()
+    h.passModel(highs_model(lp))
+    h.run()
+    solution = highs_solution(h, lp)
+    assert solution.status == "Optimal"
+    return solution.objective + rho / 2 * float(np.sum(power ** 2))
+
+
+def test_admm_home_step_that_makes_the_qp_cycle_ends_and_is_optimal(monkeypatch):
+    from alm_sheet.fleet import coordinate
+
+    day, rho, target = _cycling_home_day(), CYCLING_RHO, CYCLING_TARGET_KW
+    fallbacks = []
+    real = coordinate._pwl_step
+    monkeypatch.setattr(coordinate, "_pwl_step", lambda lp, r: fallbacks.append(r) or real(lp, r))
+
+    # The fix: with qp_regularization_value 1e-5 the QP ends by itself (60 iterations).
+    default = coordinate.home_step(day, rho, target)
+    assert fallbacks == []
+    # HiGHS's default (1e-7) cycles on this home until the iteration limit; the step then falls
+    # back to the LP with the quadratic in pieces, and still ends.
+    cycled = coordinate.home_step(day, rho, target, regularization=1e-7)
+    assert fallbacks == [rho], "HiGHS no longer cycles on this home at 1e-7: revisit QP_REGULARIZATION"
+    # A tiny iteration limit takes the same fallback on any home: the same bits.
+    forced = coordinate.home_step(day, rho, target, iteration_limit=1)
+    assert np.array_equal(forced, cycled)
+    assert ((cycled >= 0) & (cycled <= 2.799)).all()
+
+    # Both are the optimum of the step, within what each method leaves: the fallback within its
+    # pieces, at least as good as the regularized QP; a larger regularization (the old retries,
+    # 1e-4, 1e-3) is no fallback: it changes the answer by far more.
+    q_default = _step_objective(day, rho, target, default)
+    q_fallback = _step_objective(day, rho, target, cycled)
+    assert q_fallback <= q_default + 1e-9
+    assert q_default - q_fallback < 1e-4  # $: 1e-5's regularization costs ~5e-5 here
+    q_old_retry = _step_objective(day, rho, target, coordinate.home_step(day, rho, target, regularization=1e-4))
+    assert q_old_retry > q_fallback * 1.05
+
+
+def test_admm_home_step_whose_fallback_fails_names_it(monkeypatch):
+    from alm_sheet.errors import SolverError
+    from alm_sheet.fleet import coordinate
+    from alm_sheet.solvers import new_highs
+
+    monkeypatch.setattr(coordinate, "_pwl_step", lambda lp, r: new_highs())  # never run: status "Not Set"
+    with pytest.raises(SolverError, match=r"QP iteration limit \(1\) and its piecewise-linear fallback ended "
+                                          r"with status Not Set"):
+        coordinate.home_step(_cycling_home_day(), CYCLING_RHO, CYCLING_TARGET_KW, iteration_limit=1)

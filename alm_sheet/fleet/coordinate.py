@@ -48,8 +48,15 @@ from ..solvers import OPTIMAL, highs_model, highs_solution, new_highs
 
 DEFAULT_TOL = 1e-3
 DEFAULT_MAX_ITER = 500
-QP_REGULARIZATION = (1e-5, 1e-4, 1e-3)  # tried in turn when a home step hits QP_ITERATION_LIMIT
-QP_ITERATION_LIMIT = 20_000  # a home step takes ~60; a limit in iterations (not seconds) stays deterministic
+# HiGHS's active-set QP can cycle on a nearly degenerate home step with its default null-space
+# regularization (1e-7): one sample home ran 160,000 iterations a second without end. 1e-5 solves
+# it in 60 (objective 5e-5 $ above the optimum; 1e-4 and 1e-3 would cost 13 % and 140 % more on
+# that home, so larger values are no fallback). A step still over the iteration limit (counted in
+# iterations, not seconds, so it stays deterministic) is solved as an LP instead: ρ/2·P² as
+# PWL_PIECES linear pieces per hour (simplex; P within (Pmax − Pmin)/PWL_PIECES of the optimum).
+QP_REGULARIZATION = 1e-5
+QP_ITERATION_LIMIT = 20_000  # a home step takes ~10-100
+PWL_PIECES = 256
 
 
 # --------------------------------------------------------------------------- the home step
@@ -71,42 +78,76 @@ class HomeDay:
                         self.t_initial_f, self.p_initial_kw)
 
 
-def home_step(day: HomeDay, rho: float = 0.0, target_kw=None):
-    """argmin f(P) + (ρ/2)·‖P − target‖² for one home (ρ = 0: its plain LP). Returns P (kW)."""
+def home_step(day: HomeDay, rho: float = 0.0, target_kw=None, regularization=QP_REGULARIZATION,
+              iteration_limit=QP_ITERATION_LIMIT):
+    """argmin f(P) + (ρ/2)·‖P − target‖² for one home (ρ = 0: its plain LP). Returns P (kW).
+
+    ρ > 0: a HiGHS QP (``qp_regularization_value`` = ``regularization``); if it ends at
+    ``iteration_limit`` QP iterations, the same problem as an LP with the quadratic in linear
+    pieces (:func:`_pwl_step`); a SolverError if that fails too.
+    """
+    import highspy
+
     lp = day.lp()
     cols = lp.cols.power
     if rho > 0:
         lp.cost[cols] = lp.cost[cols] - rho * np.asarray(target_kw, dtype=float)
-    for regularization in QP_REGULARIZATION:
-        h = new_highs()
-        h.passModel(highs_model(lp))
-        if rho > 0:
-            import highspy
-
-            # HiGHS's active-set QP solver can cycle on these (nearly degenerate) home steps with its
-            # default null-space regularization (1e-7): one sample home ran 160,000 iterations a second.
-            # 1e-5 solves it in ~60; an iteration limit and a retry with more keep a step from hanging.
-            h.setOptionValue("qp_regularization_value", regularization)
-            h.setOptionValue("qp_iteration_limit", QP_ITERATION_LIMIT)
-            n = lp.cols.n_hours
-            start = np.zeros(len(lp.cost) + 1, dtype=np.int32)
-            start[cols.start + 1:cols.stop + 1] = np.arange(1, n + 1)
-            start[cols.stop + 1:] = n
-            h.passHessian(len(lp.cost), n, highspy.HessianFormat.kTriangular, start,
-                          np.arange(cols.start, cols.stop, dtype=np.int32), np.full(n, float(rho)))
-        h.run()
-        if rho == 0 or h.getModelStatus() != highspy.HighsModelStatus.kIterationLimit:
-            break
-    solution = highs_solution(h, lp)
-    if solution.status != OPTIMAL:
-        if rho == 0 and solution.status == "Infeasible":
-            raise InfeasibleError("the comfort zone cannot be kept (comfort_mode is 'hard')")
-        raise SolverError(f"HiGHS ended with status {solution.status} in a coordination step")
+    h = new_highs()
+    h.passModel(highs_model(lp))
+    if rho > 0:
+        h.setOptionValue("qp_regularization_value", float(regularization))
+        h.setOptionValue("qp_iteration_limit", int(iteration_limit))
+        n = lp.cols.n_hours
+        start = np.zeros(len(lp.cost) + 1, dtype=np.int32)
+        start[cols.start + 1:cols.stop + 1] = np.arange(1, n + 1)
+        start[cols.stop + 1:] = n
+        h.passHessian(len(lp.cost), n, highspy.HessianFormat.kTriangular, start,
+                      np.arange(cols.start, cols.stop, dtype=np.int32), np.full(n, float(rho)))
+    h.run()
+    if rho > 0 and h.getModelStatus() == highspy.HighsModelStatus.kIterationLimit:
+        h = _pwl_step(lp, rho)
+        if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            raise SolverError(f"a coordination step (a home's QP, rho {rho:.4g}) hit HiGHS's QP iteration limit "
+                              f"({int(iteration_limit):,}) and its piecewise-linear fallback ended with status "
+                              f"{h.modelStatusToString(h.getModelStatus())}")
+        x = np.asarray(h.getSolution().col_value, dtype=float)[:len(lp.cost)]
+    else:
+        solution = highs_solution(h, lp)
+        if solution.status != OPTIMAL:
+            if rho == 0 and solution.status == "Infeasible":
+                raise InfeasibleError("the comfort zone cannot be kept (comfort_mode is 'hard')")
+            raise SolverError(f"HiGHS ended with status {solution.status} in a coordination step")
+        x = solution.x
     s = day.settings
     lo = 0.0 if s.min_part_load > 0 else s.p_min_kw
-    power = np.clip(solution.x[cols], lo, s.p_max_kw)
+    power = np.clip(x[cols], lo, s.p_max_kw)
     power[np.abs(power) < 1e-9] = 0.0
     return power
+
+
+def _pwl_step(lp: LinearProgram, rho: float, pieces: int = PWL_PIECES):
+    """The home step as an LP: ``lp`` (its costs already − ρ·target) + Σ_k ρ/2·P(k)², each
+    P(k)² on [Pmin, Pmax] as ``pieces`` equal linear pieces (P(k) = Pmin + Σ_j y_kj,
+    0 ≤ y_kj ≤ w, piece j costing ρ·(Pmin + (j − ½)·w) per kW; convex, so the pieces fill in
+    order). Simplex does not cycle here; returns the solved Highs (columns: lp's, then the y)."""
+    cols = lp.cols.power
+    n = lp.cols.n_hours
+    lo, hi = lp.col_lower[cols], lp.col_upper[cols]
+    width = (hi - lo) / pieces  # kW per piece, per hour
+    slope = rho * (lo[:, None] + (np.arange(pieces) + 0.5)[None, :] * width[:, None])  # $/kW, n × pieces
+    h = new_highs()
+    h.passModel(highs_model(lp))
+    m = n * pieces
+    h.addCols(m, slope.ravel(), np.zeros(m), np.repeat(width, pieces), 0, np.zeros(m, dtype=np.int32),
+              np.zeros(0, dtype=np.int32), np.zeros(0))
+    first = len(lp.cost)
+    index = np.empty((n, pieces + 1), dtype=np.int32)
+    index[:, 0] = np.arange(cols.start, cols.stop)
+    index[:, 1:] = first + np.arange(m).reshape(n, pieces)
+    value = np.tile(np.concatenate([[1.0], -np.ones(pieces)]), n)
+    h.addRows(n, lo, lo, index.size, (np.arange(n) * (pieces + 1)).astype(np.int32), index.ravel(), value)
+    h.run()
+    return h
 
 
 def steps_chunk(days, rho, targets):

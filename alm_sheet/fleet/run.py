@@ -191,7 +191,7 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
 
     from .engine import TaskFailure
 
-    t_homes = time.perf_counter()
+    t_homes, cpu_homes = time.perf_counter(), time.process_time()
     with tqdm(total=len(good), unit="home", desc="fleet", disable=None if progress else True) as bar:
         for index, result in engine.stream(run_chunk, tasks(), packed=True):
             if isinstance(result, TaskFailure):
@@ -208,7 +208,7 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
             if on_chunk is not None:
                 on_chunk(index)
 
-    t_done = time.perf_counter()
+    t_done, cpu_done = time.perf_counter(), time.process_time()
     # The aggregate, in chunk order.
     load_b, load_p, price_sum, n_ok = np.zeros(n), np.zeros(n), np.zeros(n), 0
     totals = {k: 0.0 for k in ("cost_baseline_usd", "cost_program_usd", "energy_baseline_kwh", "energy_program_kwh",
@@ -231,7 +231,8 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
     price = price_sum / max(n_ok, 1)
     totals.update(homes=n_ok, homes_failed=len(bad) + failed_at_run, homes_in_file=len(fleet.homes) + len(fleet.bad),
                   home_days=n_ok * int(days), hours=n, strategy=options.strategy, chunk_size=size,
-                  seconds_data=t_homes - t_start, seconds_homes=t_done - t_homes)
+                  seconds_data=t_homes - t_start, seconds_homes=t_done - t_homes,
+                  cpu_client_homes_s=cpu_done - cpu_homes)  # this process (+ a LocalCluster's scheduler)
     result = FleetResult(str(fleet_path), options, grid.hour_start, price, load_b, load_p, None, None, len(chunks),
                          spool, bad, totals, engine=getattr(engine, "name", ""))
     if options.fleet_peak_kw is not None:
