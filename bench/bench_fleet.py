@@ -165,6 +165,13 @@ def main():
         ratio_min = min(rates[2]) / min(rates[1])
         print(f"  scaling 2 vs 1 workers: {ratio:.2f}× on the medians, {ratio_min:.2f}× on the minima "
               f"(target >= 1.8× on 2 free cores)")
+        # What the CPU alone allows on 2 cores shared by the client and 2 workers (no other load):
+        # 2 / (1 + client CPU / worker CPU), from the 2-worker runs; "busy" well under 100 % above
+        # means other processes took the cores, not that the client could not feed the workers.
+        c2 = statistics.median(r["cpu_client_s"] for r in runs[2])
+        w2 = statistics.median(r["cpu_workers_s"] for r in runs[2])
+        print(f"  CPU-bound ceiling of the scaling with the client on the same 2 cores: 2 / (1 + {c2 / w2:.3f}) = "
+              f"{2 / (1 + c2 / w2):.2f}×")
 
         m_small = run_child(small, warm, 1, 2, chunk_size=chunk)
         m_big = max(runs[2], key=lambda r: r["rss_mb"])
