@@ -128,7 +128,7 @@ class DaskEngine:
 
     def _submit(self, func, batch, prefix):
         """One ``client.map`` for a batch of (index, args): one graph and one scheduler update for
-        the batch instead of one per task (each costs ~2-3 ms of client + scheduler CPU). Each
+        the batch instead of one per task (each costs a few ms of client + scheduler CPU). Each
         task is :func:`call_packed` of its (func, args) pickle."""
         indices = [index for index, _ in batch]
         blobs = [pack((func, args)) for _, args in batch]

@@ -41,12 +41,14 @@ def auto_chunk_size(n_homes: int, days: int) -> int:
     """Homes per task: about ``TASK_HOME_DAYS`` home-days per task, fewer homes when the fleet
     would give fewer than ``MIN_TASKS`` tasks.
 
-    Why: Dask costs ~2-3 ms of client + scheduler CPU per task (graph, scheduler transitions,
-    messages, result transfer) and, on a LocalCluster, that CPU is taken from the cores the
-    workers use. A day-ahead home-day is ~1.3-2 ms of LP, so 100 home-days per task (~0.15-0.2
-    s) keep that cost at ~1-2 % of the work (20-home tasks: ~10 %), while ≥ 32 tasks still
-    spread a small fleet over the workers. It depends on the fleet and the days only, never on
-    the workers: every engine runs the same tasks, so the numbers are the same bits.
+    Why: Dask costs a few ms of client + scheduler CPU per task (graph, scheduler transitions,
+    messages, result transfer: ~3-7 ms measured on the 2-core development machine) and, on a
+    LocalCluster, that CPU is taken from the cores the workers use. A day-ahead home-day is
+    ~1.3-2 ms of LP. With 20-home tasks the client burnt ~0.5 ms per home-day (~25 % of the
+    workers' CPU, which capped 2 workers at ~1.6× one); with ~100 home-days per task (~0.15-0.2
+    s) ~0.09 ms (~5 %), while ≥ 32 tasks still spread a small fleet over the workers. It
+    depends on the fleet and the days only, never on the workers: every engine runs the same
+    tasks, so the numbers are the same bits.
     """
     per_task = math.ceil(TASK_HOME_DAYS / max(1, int(days)))
     return max(1, min(per_task, math.ceil(n_homes / MIN_TASKS)))
