@@ -15,9 +15,9 @@ Throughput: home-days per second of the homes' tasks, min and median of --repeat
 same workload and the same warm-up: the cluster is started and a 200-home fleet is run on it
 before the clock (worker imports, the first HiGHS solves), then the measured fleet. Reading the
 price and weather files in the client is timed apart (not counted). The scaling fleet is
-10,000 home-days (1,000 in --quick): the fixed costs of a run (the last task of each worker
-ending at a different time, the first tasks' start) are ~1 % of it, ~2 % on 5,000 and ~10 % on
-1,000, where they hid the workers' scaling.
+10,000 home-days (1,000 in --quick): a run's fixed costs (the workers' last tasks ending at
+different times, ~half a 0.15 s task; the first tasks' start) weigh half as much there as on
+5,000 and a tenth as much as on 1,000 home-days, where they hid the workers' scaling.
 
 CPU (much less noisy than wall time on a shared machine): the client process's CPU per
 home-day during the homes' tasks (this includes the LocalCluster's scheduler and nannies, which
