@@ -105,7 +105,7 @@ class DaskEngine:
                 self.name = f"scheduler {scheduler}"
             else:
                 n = workers or os.cpu_count() or 1
-                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                             silence_logs=logging.CRITICAL)
                 self.client = Client(self.cluster)
                 self.name = f"local cluster of {n} worker process{'es' if n > 1 else ''}"
