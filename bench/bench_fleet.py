@@ -158,13 +158,16 @@ def main():
             client = statistics.median(r["cpu_client_s"] / r["home_days"] * 1000 for r in rs)
             per = statistics.median(r["cpu_workers_s"] / r["home_days"] * 1000 for r in rs)
             print(f"  {rs[0]['home_days']:>6} home-days, {workers} worker(s): "
-                  f"min {min(rates[workers]):7.1f}  median {statistics.median(rates[workers]):7.1f} home-days/s "
+                  f"min {min(rates[workers]):7.1f}  median {statistics.median(rates[workers]):7.1f}  "
+                  f"max {max(rates[workers]):7.1f} home-days/s "
                   f"({rs[0]['tasks']} tasks of {rs[0]['chunk_size']} homes); CPU per home-day: client {client:.3f} ms, "
                   f"workers {per:.3f} ms (busy {busy:.0%})")
         ratio = statistics.median(rates[2]) / statistics.median(rates[1])
         ratio_min = min(rates[2]) / min(rates[1])
-        print(f"  scaling 2 vs 1 workers: {ratio:.2f}× on the medians, {ratio_min:.2f}× on the minima "
-              f"(target >= 1.8× on 2 free cores)")
+        ratio_max = max(rates[2]) / max(rates[1])
+        # Other load only slows a run down: the fastest runs are the nearest to free cores.
+        print(f"  scaling 2 vs 1 workers: {ratio:.2f}× on the medians ({ratio_min:.2f}× on the minima, "
+              f"{ratio_max:.2f}× on the maxima) (target >= 1.8× on 2 free cores)")
         # What the CPU alone allows on 2 cores shared by the client and 2 workers (no other load):
         # 2 / (1 + client CPU / worker CPU), from the 2-worker runs; "busy" well under 100 % above
         # means other processes took the cores, not that the client could not feed the workers.
