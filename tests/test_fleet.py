@@ -259,6 +259,17 @@ def _run(fleet, engine, spool, **kw):
                      progress=False, **kw)
 
 
+def test_default_chunking_depends_on_the_fleet_and_days_only():
+    from alm_sheet.fleet.run import auto_chunk_size
+
+    # ~100 home-days per task, at least 32 tasks when the fleet allows it.
+    assert auto_chunk_size(10_000, 1) == auto_chunk_size(5_000, 1) == 100
+    assert auto_chunk_size(10_000, 30) == 4
+    assert auto_chunk_size(1_000, 1) == 32
+    assert auto_chunk_size(20, 1) == 1
+    assert auto_chunk_size(10_000, 365) == 1
+
+
 def _numbers(result):
     return ([tuple(sorted(r.items())) for r in result.rows()], result.load_baseline_kw.tolist(),
             result.load_program_kw.tolist(), result.price_per_mwh.tolist())
@@ -269,9 +280,12 @@ def test_cluster_gives_the_local_numbers_and_survives_a_killed_worker(tmp_path, 
 
     fleet = small_fleet(tmp_path / "fleet.csv", 30)
     local = _run(fleet, SerialEngine(), tmp_path / "s0")
+    local_auto = _run(fleet, SerialEngine(), tmp_path / "s0a", chunk_size=None)  # the default chunking
     with DaskEngine(workers=2) as engine:  # the default engine: a LocalCluster of worker processes
         local_cluster = _run(fleet, engine, tmp_path / "s1")
+        local_cluster_auto = _run(fleet, engine, tmp_path / "s1a", chunk_size=None)
     assert _numbers(local_cluster) == _numbers(local)
+    assert _numbers(local_cluster_auto) == _numbers(local_auto)
     with DaskEngine(scheduler=cluster["address"]) as engine:
         remote = _run(fleet, engine, tmp_path / "s2")
     assert _numbers(remote) == _numbers(local)  # bit for bit
