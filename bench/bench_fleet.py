@@ -161,7 +161,8 @@ def main():
                   f"min {min(rates[workers]):7.1f}  median {statistics.median(rates[workers]):7.1f}  "
                   f"max {max(rates[workers]):7.1f} home-days/s "
                   f"({rs[0]['tasks']} tasks of {rs[0]['chunk_size']} homes); CPU per home-day: client {client:.3f} ms, "
-                  f"workers {per:.3f} ms (busy {busy:.0%})")
+                  f"workers {per:.3f} ms (busy {busy:.0%}); runs: "
+                  + ", ".join(f"{x:.0f} ({r['cpu_workers_s'] / r['seconds'] / workers:.0%})" for x, r in zip(rates[workers], rs)))
         ratio = statistics.median(rates[2]) / statistics.median(rates[1])
         ratio_min = min(rates[2]) / min(rates[1])
         ratio_max = max(rates[2]) / max(rates[1])
