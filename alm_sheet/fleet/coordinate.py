@@ -61,11 +61,9 @@ from ..solvers import OPTIMAL, highs_model, highs_solution, new_highs
 
 DEFAULT_TOL = 1e-6  # the duality gap, relative to the coordination cost (+ ABS_TOL_USD per home)
 DEFAULT_MAX_ITER = 500
-QP_REGULARIZATION = (1e-5, 1e-4, 1e-3)  # tried in turn when a home step hits QP_ITERATION_LIMIT
-QP_ITERATION_LIMIT = 20_000  # a home step takes ~60; a limit in iterations (not seconds) stays deterministic
 
 
-# --------------------------------------------------------------------------- the home step
+# --------------------------------------------------------------------------- a home's day
 
 @dataclass(frozen=True)
 class HomeDay:
@@ -82,51 +80,6 @@ class HomeDay:
     def lp(self) -> LinearProgram:
         return build_lp(self.settings, self.price_per_mwh, self.td_f, self.comfort_min_f, self.comfort_max_f,
                         self.t_initial_f, self.p_initial_kw)
-
-
-def home_step(day: HomeDay, rho: float = 0.0, target_kw=None):
-    """argmin f(P) + (ρ/2)·‖P − target‖² for one home (ρ = 0: its plain LP). Returns P (kW)."""
-    lp = day.lp()
-    cols = lp.cols.power
-    if rho > 0:
-        lp.cost[cols] = lp.cost[cols] - rho * np.asarray(target_kw, dtype=float)
-    for regularization in QP_REGULARIZATION:
-        h = new_highs()
-        h.passModel(highs_model(lp))
-        if rho > 0:
-            import highspy
-
-            # HiGHS's active-set QP solver can cycle on these (nearly degenerate) home steps with its
-            # default null-space regularization (1e-7): one sample home ran 160,000 iterations a second.
-            # 1e-5 solves it in ~60; an iteration limit and a retry with more keep a step from hanging.
-            h.setOptionValue("qp_regularization_value", regularization)
-            h.setOptionValue("qp_iteration_limit", QP_ITERATION_LIMIT)
-            n = lp.cols.n_hours
-            start = np.zeros(len(lp.cost) + 1, dtype=np.int32)
-            start[cols.start + 1:cols.stop + 1] = np.arange(1, n + 1)
-            start[cols.stop + 1:] = n
-            h.passHessian(len(lp.cost), n, highspy.HessianFormat.kTriangular, start,
-                          np.arange(cols.start, cols.stop, dtype=np.int32), np.full(n, float(rho)))
-        h.run()
-        if rho == 0 or h.getModelStatus() != highspy.HighsModelStatus.kIterationLimit:
-            break
-    solution = highs_solution(h, lp)
-    if solution.status != OPTIMAL:
-        if rho == 0 and solution.status == "Infeasible":
-            raise InfeasibleError("the comfort zone cannot be kept (comfort_mode is 'hard')")
-        raise SolverError(f"HiGHS ended with status {solution.status} in a coordination step")
-    s = day.settings
-    lo = 0.0 if s.min_part_load > 0 else s.p_min_kw
-    power = np.clip(solution.x[cols], lo, s.p_max_kw)
-    power[np.abs(power) < 1e-9] = 0.0
-    return power
-
-
-def steps_chunk(days, rho, targets):
-    """The home steps of a chunk: ``days`` (HomeDay list), ``targets`` (None or one array per
-    home). Returns an (n_homes, hours) array. A task: pure, same bits wherever it runs."""
-    out = [home_step(d, rho, None if targets is None else targets[i]) for i, d in enumerate(days)]
-    return np.array(out, dtype=float).reshape(len(days), -1)
 
 
 # --------------------------------------------------------------------------- the priced home LP
