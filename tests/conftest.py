@@ -48,6 +48,31 @@ def _board_key(monkeypatch):
     monkeypatch.setenv("ALM_SHEET_BOARD_KEY", TEST_BOARD_KEY)
 
 
+# The activation code of the virtual boards in tests.
+BOARD_CODE = 4321
+
+
+@pytest.fixture
+def vboard():
+    """A virtual board (the firmware's host build on a real pty) paired with BOARD_CODE."""
+    from alm_sheet.board.sim import VirtualBoard
+
+    with VirtualBoard(code=BOARD_CODE) as vb:
+        yield vb
+
+
+@pytest.fixture
+def utc_machine(monkeypatch):
+    """The PC's local zone is UTC (as on a server), whatever the machine running the tests says."""
+    import time
+
+    monkeypatch.setenv("TZ", "UTC")
+    time.tzset()
+    yield
+    monkeypatch.undo()
+    time.tzset()
+
+
 @pytest.fixture
 def run_cli(capsys):
     """Run the alm-sheet CLI in-process; returns (exit code, stdout, stderr)."""

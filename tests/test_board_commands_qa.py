@@ -26,22 +26,6 @@ CODE = 4321
 CHICAGO = ZoneInfo("America/Chicago")
 
 
-@pytest.fixture
-def utc_machine(monkeypatch):
-    """The PC's local zone is UTC (as on a server), whatever the machine running the tests says."""
-    monkeypatch.setenv("TZ", "UTC")
-    time.tzset()
-    yield
-    monkeypatch.undo()
-    time.tzset()
-
-
-@pytest.fixture
-def vboard():
-    with VirtualBoard(code=CODE) as vb:
-        yield vb
-
-
 @pytest.fixture(scope="module")
 def chicago_book(tmp_path_factory):
     """The template (timezone America/Chicago) optimized."""

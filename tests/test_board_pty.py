@@ -16,12 +16,6 @@ from alm_sheet.cli import main
 CODE = 4321
 
 
-@pytest.fixture
-def vboard():
-    with VirtualBoard(code=CODE) as vb:
-        yield vb
-
-
 def run_cli(capsys, *argv):
     rc = main([str(a) for a in argv])
     out = capsys.readouterr()

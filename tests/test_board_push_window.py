@@ -36,12 +36,6 @@ def week_books(tmp_path_factory):
     return week, week_mpc
 
 
-@pytest.fixture
-def vboard():
-    with VirtualBoard(code=CODE) as vb:
-        yield vb
-
-
 def test_long_plan_pushes_a_window_and_names_it(week_books, vboard, run_cli):
     week, _ = week_books
     levels = read_named_values(week, "level_elastic")

@@ -7,34 +7,17 @@ Real pty and host build of the firmware for the CLI cases.
 
 import argparse
 import datetime as dt
-import time
 from zoneinfo import ZoneInfo
 
 import pytest
 
 from alm_sheet.board import BoardClient
 from alm_sheet.board.clock import board_time
-from alm_sheet.board.sim import VirtualBoard
 from alm_sheet.commands import board as cb
 
 CODE = 4321
 CHICAGO = ZoneInfo("America/Chicago")
 UTC = dt.timezone.utc
-
-
-@pytest.fixture
-def utc_machine(monkeypatch):
-    monkeypatch.setenv("TZ", "UTC")
-    time.tzset()
-    yield
-    monkeypatch.undo()
-    time.tzset()
-
-
-@pytest.fixture
-def vboard():
-    with VirtualBoard(code=CODE) as vb:
-        yield vb
 
 
 def _seconds_apart(st, wall):

@@ -12,24 +12,15 @@ from pathlib import Path
 import numpy as np
 import openpyxl
 import pytest
+from fleet_data import SAMPLE, cut_data
 
 ROOT = Path(__file__).resolve().parents[1]
-PRICES = ROOT / "samples" / "prices" / "ercot_hubs_DA_RT_hourly_2020-2024_JunSep.csv"
-WEATHER = ROOT / "samples" / "weather" / "ercot_houston_dallas_temperature_hourly_2020-2024_JunSep_plus_winter_events.csv"
-SAMPLE = ROOT / "samples" / "fleet" / "fleet_200.csv"
 
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
     """The sample price and weather files cut to 2023-08-14..17 (the rows kept unchanged)."""
-    folder = tmp_path_factory.mktemp("data")
-    out = []
-    for source in (PRICES, WEATHER):
-        lines = source.read_text().splitlines()
-        keep = [lines[0]] + [ln for ln in lines[1:] if ln[:10] in {f"2023-08-{d}" for d in range(14, 18)}]
-        (folder / source.name).write_text("\n".join(keep) + "\n")
-        out.append(folder / source.name)
-    return tuple(out)
+    return cut_data(tmp_path_factory.mktemp("data"), "2023-08-14", "2023-08-17")
 
 
 @pytest.fixture(scope="module")

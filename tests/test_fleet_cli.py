@@ -13,25 +13,16 @@ import time
 from pathlib import Path
 
 import pytest
+from fleet_data import SAMPLE, cut_data
 
 ROOT = Path(__file__).resolve().parents[1]
-PRICES = ROOT / "samples" / "prices" / "ercot_hubs_DA_RT_hourly_2020-2024_JunSep.csv"
-WEATHER = ROOT / "samples" / "weather" / "ercot_houston_dallas_temperature_hourly_2020-2024_JunSep_plus_winter_events.csv"
-SAMPLE = ROOT / "samples" / "fleet" / "fleet_200.csv"
 HEADER = SAMPLE.read_text().splitlines()[0]
 
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
     """The sample price and weather files cut to 2023-08-14..26 (rows unchanged)."""
-    folder = tmp_path_factory.mktemp("data")
-    out = []
-    for source in (PRICES, WEATHER):
-        lines = source.read_text().splitlines()
-        keep = [lines[0]] + [ln for ln in lines[1:] if "2023-08-14" <= ln[:10] <= "2023-08-26"]
-        (folder / source.name).write_text("\n".join(keep) + "\n")
-        out.append(folder / source.name)
-    return tuple(out)
+    return cut_data(tmp_path_factory.mktemp("data"), "2023-08-14", "2023-08-26")
 
 
 def fleet_file(path, rows=(), n=3):

@@ -14,18 +14,11 @@ import pytest
 
 from alm_sheet import contract as C
 from alm_sheet.board import BoardClient
-from alm_sheet.board.sim import VirtualBoard
 from alm_sheet.workbook import read_named_values
 
 HOT = Path(__file__).resolve().parents[1] / "samples" / "ercot_houston_2023-08-15_hot.xlsx"
 CODE = 4321
 SAMPLE_TZ = ZoneInfo("America/Chicago")  # the samples' timezone Input: push sets the board clock in it
-
-
-@pytest.fixture
-def vboard():
-    with VirtualBoard(code=CODE) as vb:
-        yield vb
 
 
 def _at_one_hour(run):
