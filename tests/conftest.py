@@ -61,6 +61,17 @@ def vboard():
         yield vb
 
 
+@pytest.fixture(scope="module")
+def chicago_book(tmp_path_factory):
+    """The template (timezone America/Chicago) optimized."""
+    from alm_sheet.cli import main
+
+    book = tmp_path_factory.mktemp("books") / "day.xlsx"
+    assert main(["new", str(book)]) == 0
+    assert main(["optimize", str(book)]) == 0
+    return book
+
+
 @pytest.fixture
 def utc_machine(monkeypatch):
     """The PC's local zone is UTC (as on a server), whatever the machine running the tests says."""

@@ -26,17 +26,6 @@ CODE = 4321
 CHICAGO = ZoneInfo("America/Chicago")
 
 
-@pytest.fixture(scope="module")
-def chicago_book(tmp_path_factory):
-    """The template (timezone America/Chicago) optimized."""
-    from alm_sheet.cli import main
-
-    book = tmp_path_factory.mktemp("books") / "day.xlsx"
-    assert main(["new", str(book)]) == 0
-    assert main(["optimize", str(book)]) == 0
-    return book
-
-
 def _seconds_apart(st, wall):
     board = st.hour * 3600 + st.minute * 60 + st.second
     now = wall.hour * 3600 + wall.minute * 60 + wall.second

@@ -121,16 +121,6 @@ def test_waits_across_a_dst_change_are_real_time(utc_now, start, wait_min, board
     assert f"at {start:02d}:00 (in {h} h {m:02d} min)" in text, text
 
 
-@pytest.fixture(scope="module")
-def chicago_book(tmp_path_factory):
-    from alm_sheet.cli import main
-
-    book = tmp_path_factory.mktemp("books") / "day.xlsx"
-    assert main(["new", str(book)]) == 0
-    assert main(["optimize", str(book)]) == 0
-    return book
-
-
 def test_push_from_hour_later_today_loads_a_waiting_plan(chicago_book, vboard, run_cli):
     now = dt.datetime.now(CHICAGO)
     if now.hour >= 22 or now.minute >= 58:
