@@ -431,7 +431,7 @@ def prepare_prices(settings: Settings, hourly: HourlyInputs, options: MpcOptions
 
 
 def day_ahead_plan(settings: Settings, plant: Settings, price_da, t_out_f, cmin, cmax, day, backend: str,
-                   notes=None, heat_gain_f=None, plant_heat_gain_f=None, forecast=None):
+                   notes=None, heat_gain_f=None, plant_heat_gain_f=None, forecast=None, soft_days=None):
     """Each day planned at its start on that day's DA prices from the state reached, then
     applied open-loop to the true plant. Returns (power_kw, temp_f). ``heat_gain_f`` /
     ``plant_heat_gain_f``: g per hour of the model / the plant (None: their settings' constant).
@@ -441,7 +441,8 @@ def day_ahead_plan(settings: Settings, plant: Settings, price_da, t_out_f, cmin,
     the plant always runs on the observed ``t_out_f``.
 
     Open loop, the room can drift (plant ≠ model) to where a hard zone cannot be kept the next
-    day; that day is then planned with the soft zone and ``notes`` says so."""
+    day; that day is then planned with the soft zone, ``notes`` says so and ``soft_days`` (a list)
+    gets the day's first hour index."""
     n = len(price_da)
     power = np.zeros(n)
     temp = np.zeros(n)
@@ -459,6 +460,8 @@ def day_ahead_plan(settings: Settings, plant: Settings, price_da, t_out_f, cmin,
             p, _ = solve_power(settings, *args, heat_gain_f=part(heat_gain_f, a, b))
         except InfeasibleError:
             p, _ = solve_power(settings.with_values(comfort_mode="soft"), *args, heat_gain_f=part(heat_gain_f, a, b))
+            if soft_days is not None:
+                soft_days.append(int(a))
             if notes is not None:
                 notes.append(f"day-ahead plan, day {int(d) + 1}: the open-loop room ({t_now:.2f} °F at its start) "
                              f"cannot keep the hard zone; that day was planned with the soft zone")

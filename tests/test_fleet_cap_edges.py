@@ -88,6 +88,37 @@ def test_a_hard_home_that_cannot_keep_its_zone_takes_the_soft_fallback_under_a_c
     assert value("fleet_peak_program_kw") <= 44 * (1 + 1e-9)
 
 
+def test_the_uncapped_fleet_says_which_hard_homes_were_planned_soft(data, fleets, tmp_path, run_cli):
+    """QA 5 #2: optimize refuses a hard zone it cannot keep (exit 3); the fleet plans that home's
+    day soft as the cap does, and must say so, once per home-day, with or without a cap."""
+    _, hard = fleets
+    code, out, err = run(run_cli, data, hard, tmp_path / "u.xlsx")
+    assert code == 0, err
+    said = [ln for ln in err.splitlines() if "cannot keep the hard comfort zone" in ln]
+    assert said == ["alm-sheet: warning: home H00002, 2023-08-15: the room cannot keep the hard comfort zone; that "
+                    "day was planned with the soft zone"], err
+    code, out, err = run(run_cli, data, hard, tmp_path / "c.xlsx", "--fleet-peak-kw", "1000")
+    assert [ln for ln in err.splitlines() if "cannot keep the hard comfort zone" in ln] == said, err
+
+
+def test_a_hard_home_planned_soft_weighs_its_discomfort_in_the_coordination_cost(data, fleets, tmp_path, run_cli):
+    """QA 5 #1: the discomfort a soft-planned hard home gives up under the cap is paid at the
+    soft plan's penalty (its LP weighed it so); today's code counted it at 0."""
+    _, hard = fleets
+    code, out, err = run(run_cli, data, hard, tmp_path / "u.xlsx", days=2)
+    assert code == 0, err
+    code, out, err = run(run_cli, data, hard, tmp_path / "b.xlsx", "--fleet-peak-kw", "37", days=2)
+    assert code == 3, err  # held by leaving comfort
+    _, value = names(tmp_path / "b.xlsx")
+    uncapped, rows = homes_rows(tmp_path / "u_homes.csv"), homes_rows(tmp_path / "b_homes.csv")
+    penalty = 1000.0  # the sample workbook's discomfort_penalty_per_f_h, as every sample home's
+    added = value("fleet_coordination_discomfort_f_h")
+    # H00002 (hard, planned soft) gave comfort up under the cap
+    assert float(rows["H00002"]["discomfort_program_f_h"]) > float(uncapped["H00002"]["discomfort_program_f_h"]) + 0.1
+    assert value("fleet_coordination_cost") == pytest.approx(
+        value("fleet_coordination_energy_cost") + penalty * added, rel=1e-6, abs=1e-6)
+
+
 def test_the_priced_home_step_falls_back_like_the_day_ahead_plan(data, fleets):
     from alm_sheet.fleet.coordinate import HomeDay, priced_step
     from alm_sheet.fleet.homes import read_fleet

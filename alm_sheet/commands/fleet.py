@@ -215,6 +215,8 @@ def _fleet(args):
           f"discomfort {values['fleet_discomfort_f_h']:.2f} °F·h "
           f"(baseline {values['fleet_discomfort_baseline_f_h']:.2f})")
     code = 0
+    for note in result.notes:  # hard zones planned soft (as optimize would refuse them, exit 3)
+        print(f"alm-sheet: warning: {note}", file=sys.stderr)
     if args.fleet_peak_kw is not None:
         added = t["coordination_discomfort_f_h"]
         print(f"  cap {args.fleet_peak_kw:g} kW: {t['coordination_iterations']} price rounds over "
@@ -222,8 +224,6 @@ def _fleet(args):
               f"coordination costs {_usd(t['coordination_cost_usd'])}: "
               f"energy {_usd(t['coordination_energy_cost_usd'])} "
               f"against the uncoordinated {_usd(t['cost_uncoordinated_usd'])}, discomfort {added:+,.2f} °F·h")
-        for note in result.notes:
-            print(f"alm-sheet: warning: {note}", file=sys.stderr)
         # Only a converged day's discomfort belongs to the cap: a day stopped at --max-iterations
         # has a half-made combination whose discomfort the optimum may not have at all.
         if added > COMFORT_GIVEN_UP_F_H and t["coordination_converged"]:

@@ -132,6 +132,7 @@ class FleetResult:
     coordination: list = field(default_factory=list)  # per day: dict(day, iterations, converged, ...)
     overrides: dict = field(default_factory=dict)  # home_id -> coordinated program KPIs
     notes: list = field(default_factory=list)  # warnings for the user (e.g. a hard zone planned soft)
+    soft_home_days: set = field(default_factory=set)  # (home_id, day's first hour) planned soft so
     engine: str = ""
 
     def rows(self):
@@ -222,8 +223,10 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
                                "discomfort_baseline_f_h", "discomfort_program_f_h")}
     ok_ids = []
     failed_at_run = 0
+    soft = []  # (home_id, day's first hour, text) of the program's hard zones planned soft
     for i in range(len(chunks)):
         chunk = spool.get(i)
+        soft.extend(getattr(chunk, "notes", ()))
         load_b += chunk.load_baseline_kw
         load_p += chunk.load_program_kw
         price_sum += chunk.price_sum
@@ -241,7 +244,8 @@ def run_fleet(fleet_path, price_paths, weather_path, start, days, options: Fleet
                   seconds_data=t_homes - t_start, seconds_homes=t_done - t_homes,
                   cpu_client_homes_s=cpu_done - cpu_homes)  # this process (+ a LocalCluster's scheduler)
     result = FleetResult(str(fleet_path), options, grid.hour_start, price, load_b, load_p, None, None, len(chunks),
-                         spool, bad, totals, engine=getattr(engine, "name", ""))
+                         spool, bad, totals, notes=[text for _, _, text in soft], engine=getattr(engine, "name", ""))
+    result.soft_home_days = {(home_id, a) for home_id, a, _ in soft}
     if options.fleet_peak_kw is not None:
         ok = set(ok_ids)
         t0 = time.perf_counter()
@@ -282,7 +286,6 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
     # The uncoordinated program's state, followed alongside: each day's coordination cost is
     # against that program's day (the same as the total's), not against a plan from the capped state.
     t_unc, p_unc = t_now.copy(), list(p_prev)
-    penalty = np.array([0.0 if h.settings.hard_comfort else h.settings.discomfort_penalty_per_f_h for h in homes])
     kpi = {k: np.zeros(n_homes) for k in ("cost", "energy", "peak", "discomfort")}
     load = np.zeros(n)
     cap_price = np.zeros(n)
@@ -305,6 +308,8 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
             if lam is None:  # the first solve of the day: a hard zone that cannot be kept is planned soft
                 for i in np.flatnonzero(soft):  # in every round (as the uncoordinated plan), and said once
                     days[i] = replace(days[i], settings=days[i].settings.with_values(comfort_mode="soft"))
+                    if (homes[i].home_id, a) in result.soft_home_days:
+                        continue  # the uncoordinated program said so already
                     result.notes.append(f"home {homes[i].home_id}, {grid.hour_start[a]:%Y-%m-%d}: the room "
                                         f"({days[i].t_initial_f:.2f} °F at the day's start) cannot keep the hard "
                                         f"comfort zone; that day was planned with the soft zone (as without a cap)")
@@ -323,6 +328,8 @@ def _coordinate(result: FleetResult, homes, series, grid, engine, progress):
                                  hour_label=lambda k: f"{grid.hour_start[a + k]:%Y-%m-%d %H:%M}",
                                  keep_infeasible=True, fixed_kw=fixed_load[a:b])
         unc_power = out.power_uncoordinated_kw if unc_days is None else solve_all(unc_days, None)[0]
+        # A hard zone planned soft today weighs its comfort at the soft plan's penalty, as its LP did.
+        penalty = np.array([0.0 if x.settings.hard_comfort else x.settings.discomfort_penalty_per_f_h for x in days])
         day_cost = 0.0  # Σ_i Δenergy cost_i + penalty_i · Δdiscomfort_i against the uncoordinated day
         for i, h in enumerate(homes):
             p = out.power_kw[i]

@@ -22,7 +22,7 @@ outside the comfort zone), savings = baseline − program ($ and % of |baseline|
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -84,8 +84,10 @@ def failed_row(home_id, line, location, message):
     return row
 
 
-def run_home(home, series, strategy="day-ahead", solver="highs"):
-    """(scorecard row, baseline power kW, program power kW, settlement price $/MWh) of one home."""
+def run_home(home, series, strategy="day-ahead", solver="highs", notes=None):
+    """(scorecard row, baseline power kW, program power kW, settlement price $/MWh) of one home.
+    ``notes`` (a list) gets (home_id, first hour index of the day, text) for each day whose hard
+    comfort zone could not be kept and was planned with the soft zone."""
     s = home.settings
     n = series.n_hours
     td = driving_temperature(home, series)
@@ -93,7 +95,12 @@ def run_home(home, series, strategy="day-ahead", solver="highs"):
     p_base, t_base = baseline(home, td)
     if strategy == "day-ahead":
         price = series.price_da
-        p_prog, t_prog = day_ahead_plan(s, s, price, td, cmin, cmax, series.day, solver)
+        soft_days = []
+        p_prog, t_prog = day_ahead_plan(s, s, price, td, cmin, cmax, series.day, solver, soft_days=soft_days)
+        if notes is not None:
+            notes.extend((home.home_id, a, f"home {home.home_id}, {series.hour_start[a]:%Y-%m-%d}: the room cannot "
+                                           f"keep the hard comfort zone; that day was planned with the soft zone")
+                         for a in soft_days)
     elif strategy == "mpc":
         hourly = HourlyInputs(series.naive_hour_start, series.price_da, td, cmin, cmax, series.price_rt)
         result = run_mpc(s, hourly, MpcOptions(rt_gap_fill="da"),
@@ -116,6 +123,7 @@ class ChunkResult:
     load_program_kw: np.ndarray
     price_sum: np.ndarray  # Σ over the chunk's good homes of their settlement price, $/MWh
     n_ok: int  # good homes (the fleet's price is Σ price_sum / Σ n_ok: the mean price its homes see)
+    notes: list = field(default_factory=list)  # (home_id, day's first hour, text): hard zones planned soft
 
 
 def run_chunk(index, homes, series_by_key, strategy="day-ahead", solver="highs", n_hours=None):
@@ -127,11 +135,11 @@ def run_chunk(index, homes, series_by_key, strategy="day-ahead", solver="highs",
     load_b, load_p = np.zeros(n), np.zeros(n)
     price_sum = np.zeros(n)
     n_ok = 0
-    rows = []
+    rows, notes = [], []
     for home in homes:
         series = series_by_key[(home.location, home.station)]
         try:
-            row, p_base, p_prog, settle = run_home(home, series, strategy, solver)
+            row, p_base, p_prog, settle = run_home(home, series, strategy, solver, notes)
         except AlmSheetError as exc:
             rows.append(failed_row(home.home_id, home.line, home.location, str(exc)))
             continue
@@ -140,7 +148,7 @@ def run_chunk(index, homes, series_by_key, strategy="day-ahead", solver="highs",
         price_sum += settle
         n_ok += 1
         rows.append(row)
-    return ChunkResult(index, rows, load_b, load_p, price_sum, n_ok)
+    return ChunkResult(index, rows, load_b, load_p, price_sum, n_ok, notes)
 
 
 def simulate_day(home, td_day, power_kw, t_now_f):
