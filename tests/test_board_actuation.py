@@ -182,7 +182,7 @@ def test_the_minimum_times_differ_only_where_they_act():
     d = mismatch(status("relay", 7, 9, limit), pwm_book, port="/dev/ttyUSB0")
     assert d.board == "relay, minimum on 7 / off 9 min" and d.settings == "pwm"
     assert d.inputs == "board_output relay, min_on_min 7, min_off_min 9"
-    assert d.command == "alm-sheet board actuation pwm --min-on 3 --min-off 5 --hand-back-f 89.8 --port /dev/ttyUSB0"
+    assert d.command == "alm-sheet board actuation pwm --min-on 3 --min-off 5 --hand-back-f 89.8 --port /dev/ttyUSB0 --code CODE"
     assert f_to_adc(89.8) == limit  # the nearest count to 90 °F reads 89.8 °F and sets the same count
     # every count survives the 0.1 °F the command prints (one count is 0.88 °F)
     assert all(f_to_adc(round(adc_to_f(c), 1)) == c for c in range(1, 1024))

@@ -4,6 +4,7 @@ firmware's host build and its Python mirror."""
 
 import json
 import random
+import re
 import shutil
 from pathlib import Path
 
@@ -381,7 +382,7 @@ def test_push_says_what_the_board_runs_with_its_own_settings_and_warns_when_the_
         assert "the board runs 1.80 h of full power of the 1.80 h planned (pwm output)" in out
         assert ("alm-sheet: warning: the board runs pwm but the workbook's Inputs (board_output, min_on_min, "
                 "min_off_min) say relay, minimum on 10 / off 5 min: its Results account the workbook's; set the "
-                f"board with 'alm-sheet board actuation relay --min-on 10 --min-off 5 --port {vb.port}' (or the "
+                f"board with 'alm-sheet board actuation relay --min-on 10 --min-off 5 --port {vb.port} --code CODE' (or the "
                 "workbook's Inputs to the board's: board_output pwm)") in err
         assert run_cli("board", "actuation", "relay", "--min-on", "10", "--min-off", "5", "--port", vb.port,
                        "--code", "4321")[0] == 0
@@ -416,7 +417,7 @@ def test_push_against_a_board_set_to_7_9_warns_naming_both_and_accounts_the_boar
         assert ("alm-sheet: warning: the board runs relay, minimum on 7 / off 9 min but the workbook's Inputs "
                 "(board_output, min_on_min, min_off_min) say relay, minimum on 3 / off 5 min: its Results account "
                 "the workbook's; set the board with 'alm-sheet board actuation relay --min-on 3 --min-off 5 "
-                f"--hand-back-f {limit_f:.1f} --port {vb.port}' (or the workbook's Inputs to the board's: "
+                f"--hand-back-f {limit_f:.1f} --port {vb.port} --code CODE' (or the workbook's Inputs to the board's: "
                 "min_on_min 7, min_off_min 9)") in err
         # the warned command, run as printed, keeps the limit and ends the warning
         command = err.split("set the board with '")[1].split("'")[0].split()[1:]
@@ -438,9 +439,10 @@ def test_run_accounts_the_output_the_board_reports_and_says_when_the_settings_di
     for r in rows:
         assert r["energy_board_kwh"] == pytest.approx(r["power_sent_kw"]) and r["power_sent_kw"] > 0
         assert r["cost_hour_usd"] == pytest.approx(r["price_used_per_mwh"] * r["power_sent_kw"] / 1000)
-        assert ("board: the board runs pwm but the settings (board_output, min_on_min, min_off_min) say relay, "
-                "minimum on 3 / off 5 min: accounting the board's; make them agree ('alm-sheet board actuation "
-                "relay --min-on 3 --min-off 5', or the settings' board_output pwm)") in r["events"]
+        assert re.search(re.escape("board: the board runs pwm but the settings (board_output, min_on_min, min_off_min) "
+                                   "say relay, minimum on 3 / off 5 min: accounting the board's; make them agree "
+                                   "('alm-sheet board actuation relay --min-on 3 --min-off 5 --port ")
+                         + r"\S+" + re.escape(" --code CODE', or the settings' board_output pwm)"), r["events"])
     with sqlite3.connect(tmp_path / "r.sqlite") as conn:
         kinds = [k for k, in conn.execute("SELECT kind FROM events WHERE message LIKE 'the board runs pwm%'")]
     assert kinds == ["board", "board"]
@@ -459,7 +461,8 @@ def test_run_accounts_with_the_minimum_times_the_board_reports(tmp_path):
     assert [r["energy_board_kwh"] for r in rows] == pytest.approx(board.tolist())
     for r, e in zip(rows, board):
         assert r["cost_hour_usd"] == pytest.approx(r["price_used_per_mwh"] * e / 1000)
-        assert ("board: the board runs relay, minimum on 7 / off 9 min but the settings (board_output, "
-                "min_on_min, min_off_min) say relay, minimum on 3 / off 5 min: accounting the board's; make them "
-                "agree ('alm-sheet board actuation relay --min-on 3 --min-off 5', or the settings' min_on_min 7, "
-                "min_off_min 9)") in r["events"]
+        assert re.search(re.escape("board: the board runs relay, minimum on 7 / off 9 min but the settings (board_output, "
+                                   "min_on_min, min_off_min) say relay, minimum on 3 / off 5 min: accounting the board's; "
+                                   "make them agree ('alm-sheet board actuation relay --min-on 3 --min-off 5 --port ")
+                         + r"\S+" + re.escape(" --code CODE', or the settings' min_on_min 7, min_off_min 9)"),
+                         r["events"])

@@ -171,7 +171,7 @@ def test_push_warns_when_the_board_has_a_room_sensor_but_no_hand_back_limit(chic
         assert code == 0, err
         assert re.search(r"the board has a room sensor \(7[78]\.\d °F\) but no hand-back limit", err), err
         command = err.split("set one with '")[1].split("'")[0]
-        assert command == f"alm-sheet board actuation relay --hand-back-f 79 --port {vb.port}"
+        assert command == f"alm-sheet board actuation relay --hand-back-f 79 --port {vb.port} --code CODE"
         assert run_cli(*shlex.split(command)[1:], "--code", CODE)[0] == 0
         code, out, err = run_cli("push", chicago_book, "--port", vb.port, "--code", CODE)
         assert code == 0 and "hand-back" not in err, err

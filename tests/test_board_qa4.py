@@ -150,3 +150,19 @@ def test_a_push_the_evening_before_fall_back_starts_at_the_real_hour(vboard, cap
     with BoardClient(vboard.port) as board:
         st = board.status()
     assert (st.hour, st.start_hour, st.waiting) == (22, 4, True)
+
+
+def test_a_tz_move_across_midnight_says_the_real_shift_and_a_refused_mode_keeps_the_clock(utc_machine, vboard,
+                                                                                            run_cli):
+    """QA 5 #3: a board on Chicago time moved to Tokyo is +15 h (tomorrow), not −9 h; the plan is
+    then over, the board refuses optimized mode, and the refused command leaves the clock alone."""
+    code, out, err = run_cli("push", "--levels", "5,6", "--port", vboard.port, "--code", CODE, "--tz", "America/Chicago")
+    assert code == 0, err
+    now = dt.datetime.now(ZoneInfo("Asia/Tokyo"))
+    shift_h = round((now.utcoffset() - dt.datetime.now(CHICAGO).utcoffset()).total_seconds() / 3600)  # 14 or 15
+    code, out, err = run_cli("board", "mode", "optimized", "--port", vboard.port, "--code", CODE, "--tz", "Asia/Tokyo")
+    assert f"moved the board's clock by +{shift_h} h" in err, err
+    assert code == 5 and "no schedule for the current hour" in err, err
+    with BoardClient(vboard.port) as board:
+        st = board.status()
+    assert _seconds_apart(st, dt.datetime.now(CHICAGO)) <= 2  # put back

@@ -71,5 +71,6 @@ def mismatch(status, settings, port: Optional[str] = None) -> Optional[Mismatch]
         command += f" --hand-back-f {status.hand_back_f:.1f}"
     if port:
         command += f" --port {port}"
+    command += " --code CODE"  # the activation code (not echoed: warnings and run logs are no place for it)
     return Mismatch(settings_text(mode, on, off), settings_text(want_mode, want_on, want_off), command,
                     ", ".join(inputs))

@@ -391,7 +391,7 @@ def cmd_push(args):
         hint = f"{top + 4:g}" if top is not None else "F (e.g. the comfort band's top + 4)"
         print(f"alm-sheet: warning: the board has a room sensor ({st.room_temp_f:.1f} °F) but no hand-back "
               f"limit, so a plan that leaves the room too warm keeps the thermostat out; set one with "
-              f"'alm-sheet board actuation {st.output_mode} --hand-back-f {hint} --port {args.port}'",
+              f"'alm-sheet board actuation {st.output_mode} --hand-back-f {hint} --port {args.port} --code CODE'",
               file=sys.stderr)
     if note:
         print(f"alm-sheet: note: {note}", file=sys.stderr)
@@ -455,13 +455,23 @@ def _clock_said(board, args):
     return f"board clock set to {when:%H:%M} {zone_name(args.zone)} ({why})"
 
 
-def _clock_moved(st, when, tolerance_min=5):
+def _offset_min(hour, minute, utc_now):
+    """The UTC offset (minutes, in −12 h..+12 h) of a wall clock reading ``hour``:``minute`` at
+    ``utc_now``: STATUS has no date, so the board's zone is told from its time of day."""
+    return (hour * 60 + minute - utc_now.hour * 60 - utc_now.minute + 720) % 1440 - 720
+
+
+def _clock_moved(st, when, tolerance_min=5, utc_now=None):
     """The warning when setting the board's clock from ``st`` (its Status before) to ``when``
     moves a set clock by more than ``tolerance_min``: the loaded plan plays by the board's clock,
-    so it shifts by as many hours (another zone, or a DST change since the last push)."""
+    so it shifts by as many hours (another zone, or a DST change since the last push). The shift
+    is the change of UTC offset, so a move across midnight (Chicago to Tokyo: +15 h, into
+    tomorrow) is not read as −9 h."""
     if not st.clock_set:
         return None
-    moved = (when.hour * 60 + when.minute - st.hour * 60 - st.minute + 720) % 1440 - 720
+    utc_now = utc_now or dt.datetime.now(dt.timezone.utc)
+    new_offset = round((when - utc_now.replace(tzinfo=None)).total_seconds() / 60)
+    moved = new_offset - _offset_min(st.hour, st.minute, utc_now)
     if abs(moved) <= tolerance_min:
         return None
     text = (f"--tz moved the board's clock by {'+' if moved > 0 else '-'}{_minutes(abs(moved))} "
@@ -480,8 +490,20 @@ def cmd_mode(args):
     with _client(args) as board:
         board.login(code)
         if args.mode == "optimized":
+            from ..board.client import NakError
+
+            before = board.status()
             clock = _clock_said(board, args)
-        board.set_mode(args.mode)
+            try:
+                board.set_mode(args.mode)
+            except NakError:
+                if args.zone is not None and before.clock_set:  # a refused command leaves the clock as it was
+                    utc = dt.datetime.now(dt.timezone.utc)
+                    board.sync_time((utc + dt.timedelta(minutes=_offset_min(before.hour, before.minute, utc)))
+                                    .replace(tzinfo=None, second=before.second))
+                raise
+        else:
+            board.set_mode(args.mode)
         st = board.status()
     emit([f"board on {args.port} is now in {st.mode} mode"] + ([f"  {clock}"] if clock else []))
     return 0

@@ -122,7 +122,7 @@ def run_step(cfg: RunConfig, log: RunLog, hour: dt.datetime, clock, stop: thread
     from ..board.actuation import mismatch, runs  # the board package (pyserial) only when a run steps
 
     board = runs(status, s.board) if status is not None else None
-    differs = mismatch(status, s) if status is not None else None
+    differs = mismatch(status, s, cfg.port) if status is not None else None
     if differs is not None:
         events.append(("board", f"the board runs {differs.board} but the settings (board_output, min_on_min, "
                                 f"min_off_min) say {differs.settings}: accounting the board's; make them agree "
