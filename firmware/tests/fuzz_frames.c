@@ -22,6 +22,7 @@
 #include "../core/board.h"
 #include "../core/crc16.h"
 #include "../core/hal.h"
+#include "pc_frames.h"
 
 static uint8_t tx[4096];
 static size_t tx_len;
@@ -65,64 +66,12 @@ static uint32_t rnd(void)
 }
 static uint32_t below(uint32_t n) { return rnd() % n; }
 
-static uint32_t be32(const uint8_t *p) { return ((uint32_t)p[0] << 24) | ((uint32_t)p[1] << 16) | ((uint32_t)p[2] << 8) | p[3]; }
-static void put32(uint8_t *p, uint32_t v) { p[0] = (uint8_t)(v >> 24); p[1] = (uint8_t)(v >> 16); p[2] = (uint8_t)(v >> 8); p[3] = (uint8_t)v; }
-
-static void xtea(uint8_t *b)
-{
-    uint32_t v0 = be32(b), v1 = be32(b + 4), sum = 0, k[4];
-    int i;
-    for (i = 0; i < 4; i++)
-        k[i] = be32(KEY + 4 * i);
-    for (i = 0; i < 32; i++) {
-        v0 += (((v1 << 4) ^ (v1 >> 5)) + v1) ^ (sum + k[sum & 3]);
-        sum += 0x9E3779B9u;
-        v1 += (((v0 << 4) ^ (v0 >> 5)) + v0) ^ (sum + k[(sum >> 11) & 3]);
-    }
-    put32(b, v0);
-    put32(b + 4, v1);
-}
-
-static size_t frame(uint8_t *buf, uint8_t seq, uint8_t type, const uint8_t *payload, uint8_t len)
-{
-    uint16_t crc = CRC16_INIT;
-    size_t n = 0, i;
-    buf[n++] = BOARD_SYNC1;
-    buf[n++] = BOARD_SYNC2;
-    buf[n++] = len;
-    buf[n++] = (uint8_t)~len;
-    buf[n++] = seq;
-    buf[n++] = type;
-    for (i = 0; i < len; i++)
-        buf[n++] = payload[i];
-    for (i = 2; i < n; i++)
-        crc = crc16_update(crc, buf[i]);
-    buf[n++] = (uint8_t)(crc >> 8);
-    buf[n++] = (uint8_t)crc;
-    return n;
-}
-
 static size_t auth_frame(uint8_t *buf, const uint8_t *nonce, uint8_t seq, uint8_t type, const uint8_t *args, uint8_t n)
 {
-    uint8_t msg[96] = {0}, st[8] = {0}, p[64];
-    size_t len, i, j;
-    memcpy(msg, nonce, 4);
-    msg[4] = (uint8_t)(CODE >> 8);
-    msg[5] = (uint8_t)CODE;
-    msg[6] = type;
-    msg[7] = n;
-    msg[8] = seq;
-    if (n)
-        memcpy(msg + 9, args, n);
-    len = (9u + n + 7u) / 8u * 8u;
-    for (i = 0; i < len; i += 8) {
-        for (j = 0; j < 8; j++)
-            st[j] ^= msg[i + j];
-        xtea(st);
-    }
+    uint8_t p[64];
     if (n)
         memcpy(p, args, n);
-    memcpy(p + n, st, 4);
+    ref_mac(p + n, KEY, nonce, CODE, type, seq, args, n);
     return frame(buf, seq, type, p, (uint8_t)(n + 4u));
 }
 
