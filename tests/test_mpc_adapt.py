@@ -106,13 +106,20 @@ def _season(days=7):
     return settings, load_season([ERCOT], TEXAS, "HB_HOUSTON", "2023-08-01", days, settings)
 
 
-def test_persistence_never_looks_ahead_and_perfect_does():
+@pytest.fixture(scope="module")
+def forecast_runs():
+    """run_mpc of a week with each forecast, on the observed weather and on the same weather with
+    the hours from 100 (04:00 of day 5) 30 °F warmer: {(kind, changed): MpcResult}."""
     settings, season = _season()
     h = season.hourly
     changed = dataclasses.replace(h, t_out_f=np.where(np.arange(h.n_hours) >= 100, h.t_out_f + 30.0, h.t_out_f))
+    return {(kind, warmer): run_mpc(settings, changed if warmer else h, MpcOptions(forecast=kind))
+            for kind in ("persistence", "perfect") for warmer in (False, True)}
+
+
+def test_persistence_never_looks_ahead_and_perfect_does(forecast_runs):
     for kind in ("persistence", "perfect"):
-        a = run_mpc(settings, h, MpcOptions(forecast=kind))
-        b = run_mpc(settings, changed, MpcOptions(forecast=kind))
+        a, b = forecast_runs[(kind, False)], forecast_runs[(kind, True)]
         same = np.array_equal(a.power_kw[:100], b.power_kw[:100])
         # Persistence: hour t's decision uses observations up to t only; a perfect forecast sees hour 100 coming.
         assert same == (kind == "persistence"), kind
@@ -226,21 +233,17 @@ def test_mpc_forecast_file_on_a_workbook_ignores_issues_older_than_three_days(tm
     assert f"note: outdoor forecast file: {24 * 23} window hour(s) of the MPC had" in capsys.readouterr().out
 
 
-def test_the_day_ahead_plan_uses_the_controllers_forecast_not_the_observed_weather():
+def test_the_day_ahead_plan_uses_the_controllers_forecast_not_the_observed_weather(forecast_runs):
     """QA2 D7: the open-loop plan made at midnight knew the whole day's observed weather, an
     information advantage over the MPC it is compared with."""
-    settings, season = _season()
-    h = season.hourly
     # Hours from 100 (04:00 of day 5) 30 °F warmer: a midnight plan of day 5 can only know that
     # with a perfect forecast; with persistence it plans day 5 on day 4's temperatures.
-    changed = dataclasses.replace(h, t_out_f=np.where(np.arange(h.n_hours) >= 100, h.t_out_f + 30.0, h.t_out_f))
     for kind in ("persistence", "perfect"):
-        a = run_mpc(settings, h, MpcOptions(forecast=kind))
-        b = run_mpc(settings, changed, MpcOptions(forecast=kind))
+        a, b = forecast_runs[(kind, False)], forecast_runs[(kind, True)]
         same = np.array_equal(a.power_da_plan_kw[:120], b.power_da_plan_kw[:120])
         assert same == (kind == "persistence"), kind
-    persist = run_mpc(settings, h, MpcOptions(forecast="persistence"))
-    assert not np.array_equal(persist.power_da_plan_kw, a.power_da_plan_kw)  # a: the perfect one
+    persist, perfect = forecast_runs[("persistence", False)], forecast_runs[("perfect", False)]
+    assert not np.array_equal(persist.power_da_plan_kw, perfect.power_da_plan_kw)
 
 
 def test_a_clipped_beta_refits_the_rest_and_names_the_estimate():
