@@ -1,14 +1,13 @@
 """push: windows of long plans, MPC levels, stale plans, option checks, a closed pipe; board-sim's
 EEPROM file (real pty, real workbooks, the real host build)."""
 
-import datetime as dt
 import shutil
 import subprocess
 import sys
 from pathlib import Path
-from zoneinfo import ZoneInfo
 
 import pytest
+from clock_helpers import at_one_hour
 
 from alm_sheet.board import BoardClient
 from alm_sheet.board.sim import VirtualBoard
@@ -16,7 +15,6 @@ from alm_sheet.workbook import read_named_values
 
 SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 CODE = 4321
-SAMPLE_TZ = ZoneInfo("America/Chicago")  # the samples' timezone Input: push sets the board clock in it
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +37,7 @@ def week_books(tmp_path_factory):
 def test_long_plan_pushes_a_window_and_names_it(week_books, vboard, run_cli):
     week, _ = week_books
     levels = read_named_values(week, "level_elastic")
-    hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", week, "--port", vboard.port, "--code", CODE,
+    hour, (code, out, err) = at_one_hour(lambda: run_cli("push", week, "--port", vboard.port, "--code", CODE,
                                                           "--from-hour", 24, "--hours", 12, "--no-activate"))
     assert code == 0, err
     # Row 24 is 2023-08-11 00:00: it keeps its hour of day (rows before now's hour are over today).
@@ -49,20 +47,11 @@ def test_long_plan_pushes_a_window_and_names_it(week_books, vboard, run_cli):
     with BoardClient(vboard.port) as board:
         assert board.read_schedule() == (skip, levels[24 + skip:36])
     # Default: the plan does not cover now, so 48 hours from its first row at now's hour of day.
-    hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", week, "--port", vboard.port, "--code", CODE))
+    hour, (code, out, err) = at_one_hour(lambda: run_cli("push", week, "--port", vboard.port, "--code", CODE))
     assert code == 0, err
     assert f"pushed 48 h from {hour:02d}:00 ({week}, hours {hour}..{hour + 47} of 168" in out
     with BoardClient(vboard.port) as board:
         assert board.read_schedule()[1] == levels[hour:hour + 48]
-
-
-def _at_one_hour(run):
-    """(hour of day, run()) for a run that began and ended in the same clock hour."""
-    while True:
-        before = dt.datetime.now(SAMPLE_TZ).hour
-        result = run()
-        if dt.datetime.now(SAMPLE_TZ).hour == before:
-            return before, result
 
 
 def test_a_day_planned_in_advance_keeps_its_hours_of_day(tmp_path, vboard, run_cli):
@@ -71,7 +60,7 @@ def test_a_day_planned_in_advance_keeps_its_hours_of_day(tmp_path, vboard, run_c
     book.chmod(0o644)
     assert run_cli("optimize", book)[0] == 0
     levels = read_named_values(book, "level_elastic")
-    hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE))
+    hour, (code, out, err) = at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE))
     assert code == 0, err
     assert f"pushed {24 - hour} h from {hour:02d}:00" in out.splitlines()[0]
     assert err == (f"alm-sheet: note: the plan is for 2023-08-15 and does not cover now: row {hour} "

@@ -6,11 +6,11 @@ h mod 24 as the hour of day; and push --from-hour K keeps row K's hour of day.""
 import datetime as dt
 import shutil
 from pathlib import Path
-from zoneinfo import ZoneInfo
 
 import numpy as np
 import openpyxl
 import pytest
+from clock_helpers import SAMPLE_TZ, at_one_hour
 
 from alm_sheet import contract as C
 from alm_sheet.board import BoardClient
@@ -18,15 +18,6 @@ from alm_sheet.workbook import read_named_values
 
 HOT = Path(__file__).resolve().parents[1] / "samples" / "ercot_houston_2023-08-15_hot.xlsx"
 CODE = 4321
-SAMPLE_TZ = ZoneInfo("America/Chicago")  # the samples' timezone Input: push sets the board clock in it
-
-
-def _at_one_hour(run):
-    while True:
-        before = dt.datetime.now(SAMPLE_TZ).hour
-        result = run()
-        if dt.datetime.now(SAMPLE_TZ).hour == before:
-            return before, result
 
 
 def _numbered(path, first=0, n=24, general=True):
@@ -74,7 +65,7 @@ def test_an_hour_number_table_is_pushed_by_hour_of_day(tmp_path, vboard, run_cli
     book = _numbered(tmp_path / "n.xlsx", n=24, general=False)
     assert run_cli("optimize", book)[0] == 0
     levels = read_named_values(book, "level_elastic")
-    hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE))
+    hour, (code, out, err) = at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE))
     assert code == 0, err
     assert f"pushed {24 - hour} h from {hour:02d}:00" in out
     assert "hour numbers" in err and f"row {hour} (hour {hour}) starts at {hour:02d}:00" in err
@@ -88,20 +79,20 @@ def test_from_hour_keeps_the_tables_hour_of_day(tmp_path, vboard, run_cli):
     book.chmod(0o644)
     assert run_cli("optimize", book)[0] == 0
     levels = read_named_values(book, "level_elastic")
-    hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE,
+    hour, (code, out, err) = at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE,
                                                           "--from-hour", 0))
     assert code == 0, err
     # Row k runs at k:00: the rows before now's hour are over today, the board plays row `hour` now.
     assert out.startswith(f"pushed {24 - hour} h from {hour:02d}:00")
     with BoardClient(vboard.port) as board:
         assert board.read_schedule() == (hour, levels[hour:])  # each level at its own hour of day
-    hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE,
+    hour, (code, out, err) = at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE,
                                                           "--from-hour", 5, "--hours", 3, "--no-activate"))
     assert code == 0, err
     first = hour if 5 <= hour < 8 else 5  # later today or tomorrow at 05:00 (protocol 2 waits for it)
     with BoardClient(vboard.port) as board:
         assert board.read_schedule() == (first, levels[first:8])
-    hour, (code, out, err) = _at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE,
+    hour, (code, out, err) = at_one_hour(lambda: run_cli("push", book, "--port", vboard.port, "--code", CODE,
                                                           "--from-hour", 20 if dt.datetime.now(SAMPLE_TZ).hour < 12 else 2,
                                                           "--hours", 2))
     # Rows that do not include now's hour of day cannot run now: said, not silently shifted.
