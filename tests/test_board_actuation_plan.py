@@ -144,26 +144,7 @@ def test_mpc_sheet_shows_the_boards_actuation_of_its_levels(hot_small_unit, run_
 def test_run_accounts_what_the_board_delivers_for_the_levels_sent(tmp_path):
     """Three simulated hours of `alm-sheet run` at 95 °F: the log keeps, beside the level sent, the
     energy the board delivers for it after the levels before (its first hour waits 5 min)."""
-    import sys
-
-    sys.path.insert(0, str(ROOT / "tests" / "fixtures" / "model"))
-    import make_golden_run
-
-    from alm_sheet.board.sim import VirtualBoard
-    from alm_sheet.cli import main
-    from alm_sheet.runlog import RunLog
-
-    shutil.copy(ROOT / "tests" / "fixtures" / "model" / "old_format_hot.xlsx", tmp_path / "settings.xlsx")
-    prices = make_golden_run.prices_file(tmp_path / "prices.csv")
-    with VirtualBoard(code=4321) as vb:
-        code = main(["run", "--settings", str(tmp_path / "settings.xlsx"), "--prices", str(prices), "--location",
-                     "HB_HOUSTON", "--port", vb.port, "--code", "4321", "--clock", "sim", "--log",
-                     str(tmp_path / "r.sqlite"), "--backoff", "0", "--start", "2023-08-15T11:00", "--steps", "3",
-                     "--t-out", "95"])
-    assert code == 0
-    with RunLog.open(tmp_path / "r.sqlite", lock=False) as log:
-        rows = log.rows()
-        settings = log.settings()
+    rows, settings, _ = _run_sim(tmp_path)
     sent = [r["level_sent"] for r in rows]
     assert None not in sent and sent[0] >= 19
     want = delivered_power_kw(sent, settings.p_max_kw)
