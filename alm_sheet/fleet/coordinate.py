@@ -51,7 +51,7 @@ Pure: numpy and HiGHS; the home LPs are a callable, so the engine can run them o
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -166,8 +166,7 @@ class DayCoordination:
 
     ``cost_usd``/``cost_uncoordinated_usd``: Σ_i f_i (energy at the homes' prices + discomfort
     penalty) of the coordinated and of the uncoordinated plans; ``gap_usd``: the certified
-    distance of ``cost_usd`` from the optimum (≥ 0); ``over_cap_kw``: load left over the cap in
-    the worst hour (0 when it is held)."""
+    distance of ``cost_usd`` from the optimum (≥ 0)."""
 
     power_kw: np.ndarray
     power_uncoordinated_kw: np.ndarray
@@ -177,8 +176,6 @@ class DayCoordination:
     cost_usd: float
     cost_uncoordinated_usd: float
     gap_usd: float
-    over_cap_kw: float
-    bounds: list = field(default_factory=list)  # per round: (upper $, lower $)
     infeasible: str = ""  # why no schedule holds the cap (``keep_infeasible``); "" when it is held
 
     @property
@@ -249,7 +246,6 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
         costs.extend(c)
 
     add(np.arange(n), power, cost)
-    bounds = []
     converged, exhausted, gap, iterations = False, False, np.inf, 0
     while True:
         master.run()
@@ -273,7 +269,6 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
         priced = cost + power @ lam / 1000.0  # each home's min_P f(P) + λ·P
         lower = float(priced.sum() - lam @ share / 1000.0)
         gap = max(upper - lower, 0.0)
-        bounds.append((upper, lower))
         if progress is not None:
             progress(iterations, gap)
         held = float(over.max()) <= 1e-9 * cap
@@ -295,7 +290,6 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
     coordinated = np.zeros((n, hours))
     np.add.at(coordinated, owner_a, w[:, None] * np.asarray(schedules))
     final_cost = float(np.dot(w, costs))
-    over_kw = float(max((coordinated.sum(axis=0) - share).max(), 0.0))
     infeasible = ""
     if exhausted and over.max() > 1e-9 * cap:
         k = int(np.argmax(over))
@@ -304,7 +298,7 @@ def coordinate_day(solve_priced, n_homes: int, n_hours: int, cap_kw: float, tol:
         if not keep_infeasible:
             raise CapInfeasibleError(infeasible)
     return DayCoordination(coordinated, plain, lam, iterations, converged, final_cost, plain_cost,
-                           float(gap) if np.isfinite(gap) else 0.0, over_kw, bounds, infeasible)
+                           float(gap) if np.isfinite(gap) else 0.0, infeasible)
 
 
 # --------------------------------------------------------------------------- the joint LP
@@ -353,18 +347,3 @@ def joint_day_lp(days, cap_kw: float):
     power = np.array([solution.x[col_off[i] + lp.cols.power.start + k] for i, lp in enumerate(lps)])
     duals = np.asarray(h.getSolution().row_dual, dtype=float)[row_off[-1]:]
     return power, float(solution.objective), -1000.0 * duals
-
-
-def objective_of(days, power):
-    """Σ_i f_i(P_i): energy cost + discomfort penalty of the schedules ``power`` (N × H), $."""
-    from ..thermal import simulate_temperature_f
-    from .simulate import discomfort
-
-    total = 0.0
-    for d, p in zip(days, power):
-        s = d.settings
-        temp = simulate_temperature_f(d.t_initial_f, d.td_f, p, s.epsilon, s.gamma_f_per_kw)
-        total += float(np.sum(d.price_per_mwh * p) / 1000.0)
-        if not s.hard_comfort:
-            total += s.discomfort_penalty_per_f_h * float(discomfort(temp, d.comfort_min_f, d.comfort_max_f).sum())
-    return total

@@ -33,7 +33,6 @@ from ..settings import Settings
 
 NUMBER_COLUMNS = ("epsilon", "gamma_f_per_kw", "outdoor_coupling", "heat_gain_f", "p_max_kw", "comfort_min_f",
                   "comfort_max_f", "t_set_f", "t_initial_f")
-TEXT_COLUMNS = ("home_id", "location", "station", "settings_workbook")
 COLUMNS = ("home_id", "epsilon", "gamma_f_per_kw", "outdoor_coupling", "heat_gain_f", "p_max_kw", "comfort_min_f",
            "comfort_max_f", "t_set_f", "location", "station", "t_initial_f", "settings_workbook")
 # Needed in the header; outdoor_coupling, heat_gain_f, station, t_initial_f and settings_workbook may be absent.
