@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
-from .settings import DEFAULTED_FIELDS, MAX_HOURS
+from .settings import MAX_HOURS
 
 INPUTS_SHEET = "Inputs"
 HOURLY_SHEET = "Hourly"
@@ -90,8 +90,6 @@ SCALARS = (
 OPTIONAL_SCALARS = ("timezone", "location", "outdoor_coupling", "heat_gain_f", "board_output", "min_on_min",
                     "min_off_min")
 MODEL_SCALARS = ("outdoor_coupling", "heat_gain_f")
-BOARD_SCALARS = ("board_output", "min_on_min", "min_off_min")
-DEFAULTED_SCALARS = DEFAULTED_FIELDS  # left out of the inputs digest at their defaults
 SCALAR_BY_NAME = {s.name: s for s in SCALARS}
 SETTINGS_FIELDS = tuple(s.name for s in SCALARS if s.name not in ("timezone", "location"))
 

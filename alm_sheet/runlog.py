@@ -249,11 +249,6 @@ class RunLog:
                                 "ORDER BY hour_utc DESC LIMIT 1").fetchone()
         return _row_dict(row) if row else None
 
-    def counts(self):
-        """(hours run by the service, hours missed) logged so far."""
-        row = self.conn.execute("SELECT count(*) AS n, coalesce(sum(kind = 'missed'), 0) AS m FROM steps").fetchone()
-        return row["n"] - row["m"], row["m"]
-
     def rows(self) -> list:
         return [_row_dict(r) for r in self.conn.execute("SELECT * FROM steps ORDER BY hour_utc")]
 
@@ -488,7 +483,8 @@ def mpc_result_from_log(log: RunLog):
     levels_run = np.array([_level_run(r, settings.p_max_kw, p) for r, p in zip(rows, power)], dtype=int)
     # The room at each hour's end: measured where the next hour started from a measurement,
     # else the model's prediction (the MPC sheet's room column and its discomfort).
-    temp = np.where(np.isnan(measured_end_f(rows)), col("temp_end_f", settings.t_initial_f), measured_end_f(rows))
+    measured = measured_end_f(rows)
+    temp = np.where(np.isnan(measured), col("temp_end_f", settings.t_initial_f), measured)
     cmin = np.full(n, settings.comfort_min_f)
     cmax = np.full(n, settings.comfort_max_f)
     hours = [dt.datetime.fromisoformat(r["hour_local"]).replace(tzinfo=None) for r in rows]
@@ -533,9 +529,9 @@ def mpc_result_from_log(log: RunLog):
         forecast_name="the service's own (the Run sheet's outdoor temperatures)", levels_run=levels_run,
         notes=([f"{int(np.isnan(rt_raw).sum())} hour(s) not settled at RT yet: priced at the price used"]
                if np.isnan(rt_raw).any() else [])
-        + ([f"{int(np.isfinite(measured_end_f(rows)).sum())} of {n} hour(s) end at a measured room temperature: "
+        + ([f"{int(np.isfinite(measured).sum())} of {n} hour(s) end at a measured room temperature: "
             "the room column and the discomfort use it there, the model's prediction elsewhere"]
-           if np.isfinite(measured_end_f(rows)).any() else [])
+           if np.isfinite(measured).any() else [])
         + ([f"the comparisons (day-ahead plan, hindsight, thermostat) run on the model adaptation last accepted "
             f"({', '.join(f'{k} {v:g}' for k, v in adapted.items())}), not the workbook's"] if adapted else [])
         + ([f"{missed} hour(s) missed (service not running): the MPC columns there use the power the board "

@@ -18,7 +18,7 @@ import numpy as np
 from . import contract as C
 from .errors import InputError
 from .plan import Plan
-from .settings import MAX_HOURS, HourlyInputs, Settings, expand_comfort, expand_heat_gain, validate_hourly
+from .settings import DEFAULTED_FIELDS, MAX_HOURS, HourlyInputs, Settings, expand_comfort, expand_heat_gain, validate_hourly
 
 _REF = re.compile(r"^(?:'?(?P<sheet>[^'!]+)'?!)?\$?(?P<c1>[A-Z]{1,3})\$?(?P<r1>\d+)(?::\$?(?P<c2>[A-Z]{1,3})\$?(?P<r2>\d+))?$")
 
@@ -401,7 +401,7 @@ def inputs_digest(settings: Settings, hourly: HourlyInputs) -> str:
     # β and g at the paper's values and the board's factory actuation are left out, so a workbook
     # optimized before they existed keeps its digest (and stays "current" for push).
     parts = [text(getattr(settings, f.name)) for f in fields(settings)
-             if not (f.name in C.DEFAULTED_SCALARS and getattr(settings, f.name) == f.default)]
+             if not (f.name in DEFAULTED_FIELDS and getattr(settings, f.name) == f.default)]
     for column in (hourly.hour_start, hourly.price_da, hourly.t_out_f, hourly.comfort_min_f, hourly.comfort_max_f):
         parts.append(",".join(text(v) for v in column))
     if hourly.heat_gain_f is not None:

@@ -279,10 +279,6 @@ class BoardClient:
         self.code = _check_code(code)
         self.authed(P.CMD_LOGIN)
 
-    def logout(self):
-        """Forget the code (there is no session on the board: every command carries its MAC)."""
-        self.code = None
-
     def pair(self, code, key):
         """Pair an unpaired (erased) board: code and key, sent once, in clear, at installation."""
         code, key = _check_code(code), parse_key(key, "--key")
@@ -307,11 +303,12 @@ class BoardClient:
         self._board_hour = when.hour
         return when
 
-    def ensure_clock(self, force=False):
+    def ensure_clock(self, force=False, st=None):
         """Set the board clock to now in ``self.tz`` when ``force`` or when the board's clock is
         not set (after a reset); else keep it: the last push set it in its plan's zone, which a
-        command without a workbook does not know. Returns (Status before, the time set or None)."""
-        st = self.status()
+        command without a workbook does not know. ``st``: the board's Status, when just read.
+        Returns (Status before, the time set or None)."""
+        st = st or self.status()
         if force or not st.clock_set:
             return st, self.sync_time()
         self._board_hour = st.hour

@@ -104,8 +104,6 @@ STATUS_LEN_2_0 = 30  # firmware 2.0 ended at the room reading (no settings: they
 AUTHENTICATED = {CMD_LOGIN, CMD_SET_CODE, CMD_LOAD, CMD_SET_LEVEL, CMD_SET_MODE, CMD_TIME, CMD_SET_TIMEOUT,
                  CMD_SET_ACTUATION}
 OUT_RELAY, OUT_PWM = 0, 1
-ON_S_PER_LEVEL = 180  # level n = n * 3 min of compressor time per hour
-NO_SENSOR_ADC = 20    # room readings below 0.1 V: no sensor on AN0
 
 
 def adc_to_f(adc: int) -> float:
@@ -330,12 +328,6 @@ class Status:
         """The room hand-back limit in °F (the nearest 0.1 °F of its ADC count), None when it is off
         or not reported."""
         return round(adc_to_f(self.hand_back_adc), 1) if self.hand_back_adc else None
-
-    @property
-    def actuation(self) -> dict:
-        """What the board runs as :func:`alm_sheet.actuation.board_settings` keywords; the minimum
-        times are None when the firmware (2.0) does not report them."""
-        return {"mode": self.output_mode, "min_on_min": self.min_on_min, "min_off_min": self.min_off_min}
 
     def actuation_line(self) -> str:
         """'actuation: relay, compressor minimum on 3 min, off 5 min; room hand-back off'."""

@@ -11,7 +11,7 @@ import datetime as dt
 import time
 
 from .errors import PriceSourceError
-from .fetch import SOURCES, check_day, source_module
+from .fetch import check_day, source_module
 from .http import Client
 
 # Where each source is checked: a location that exists in every file of that source.
@@ -84,10 +84,6 @@ def classify(exc):
     return "format"
 
 
-def check_sources(isos=None, day=None):
-    """:func:`check_source` for each of ``isos`` (default: every source), in order."""
-    names = [source_module(i).NAME for i in (isos or SOURCES)]
-    return [check_source(name, day) for name in names]
 
 
 def verdict(results):
