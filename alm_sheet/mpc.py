@@ -687,7 +687,7 @@ def run_mpc(settings: Settings, hourly: HourlyInputs, options: MpcOptions = MpcO
                      f"({'interpolated' if options.rt_gap_fill == 'interpolate' else 'interpolated or DA'})")
     from . import actuation
 
-    board = actuation.board_settings(settings.board_output, settings.min_on_min, settings.min_off_min)
+    board = settings.board
     board_kwh, board_temp = actuation.board_delivery(
         power_to_level(power, settings.p_max_kw), settings.p_max_kw, settings.t_initial_f, t_out, plant.epsilon,
         plant.gamma_f_per_kw, **plant.drive(plant_gain), **board)

@@ -311,7 +311,7 @@ def make_plan(settings: Settings, hourly: HourlyInputs, solver: str = "cbc") -> 
     temp = simulate_temperature_f(s.t_initial_f, hourly.t_out_f, power, s.epsilon, s.gamma_f_per_kw, **s.drive(gain))
     notes = explain_discomfort(s, hourly, power, temp, price)
     levels = power_to_level(power, s.p_max_kw)
-    board = actuation.board_settings(s.board_output, s.min_on_min, s.min_off_min)
+    board = s.board
     board_kwh, board_temp = actuation.board_delivery(levels, s.p_max_kw, s.t_initial_f, hourly.t_out_f, s.epsilon,
                                                      s.gamma_f_per_kw, **s.drive(gain), **board)
     return Plan(

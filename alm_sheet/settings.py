@@ -78,7 +78,9 @@ class Settings:
     @property
     def board(self) -> dict:
         """The actuation keywords of :func:`alm_sheet.actuation.board_delivery` for this board."""
-        return {"mode": self.board_output, "min_on_min": int(self.min_on_min), "min_off_min": int(self.min_off_min)}
+        from .actuation import board_settings
+
+        return board_settings(self.board_output, self.min_on_min, self.min_off_min)
 
     @property
     def hard_comfort(self) -> bool:

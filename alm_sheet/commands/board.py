@@ -416,13 +416,13 @@ def _delivered_line(levels, st, settings=None):
     """What the board will run of the plan: n * 3 min per hour, less its minimum on/off times: the
     board's own (its STATUS, firmware 2.1); from firmware 2.0, which does not report them, the
     workbook's ``settings`` (None: the board's factory 3/5 min), and the line says whose."""
-    from ..board.actuation import compressor_seconds
+    from ..board.actuation import DEFAULT_MIN_OFF_MIN, DEFAULT_MIN_ON_MIN, ON_S_PER_LEVEL, compressor_seconds
 
-    planned = sum(levels) * 180
+    planned = sum(levels) * ON_S_PER_LEVEL
     if getattr(st, "min_on_min", None) is not None:
         min_on, min_off, whose = st.min_on_min, st.min_off_min, "the board's"
     elif settings is None:
-        min_on, min_off, whose = 3, 5, "the board's factory settings"
+        min_on, min_off, whose = DEFAULT_MIN_ON_MIN, DEFAULT_MIN_OFF_MIN, "the board's factory settings"
     else:
         min_on, min_off = int(settings.min_on_min), int(settings.min_off_min)
         whose = "the workbook's: set the board the same with 'alm-sheet board actuation'"
@@ -438,14 +438,14 @@ def cmd_status(args):
     return 0
 
 
-def _clock_said(board, args):
+def _clock_said(board, args, st=None):
     """Set the board clock for a command without a workbook (mode optimized, set-level): in --tz
     when given; else keep the board's clock when it is set (the last push set it in its plan's
     zone, e.g. the workbook's timezone, which may not be the PC's); else the PC's local zone.
-    Returns what was done, for the command's output."""
+    ``st``: the board's Status, when just read. Returns what was done, for the command's output."""
     from ..board.clock import zone_name
 
-    st, when = board.ensure_clock(force=args.zone is not None)
+    st, when = board.ensure_clock(force=args.zone is not None, st=st)
     if when is None:
         return f"board clock kept at {st.hour:02d}:{st.minute:02d} (set by the last push or run; --tz sets it)"
     moved = _clock_moved(st, when)
@@ -493,7 +493,7 @@ def cmd_mode(args):
             from ..board.client import NakError
 
             before = board.status()
-            clock = _clock_said(board, args)
+            clock = _clock_said(board, args, before)
             try:
                 board.set_mode(args.mode)
             except NakError:
