@@ -399,12 +399,11 @@ def run_mpc_store(store) -> str:
 
 def mpc_workbook(path, out_path=None, options: MpcOptions = MpcOptions(), now=None, progress=None) -> MpcResult:
     """Read a workbook, run the MPC over its hourly table, write the MPC sheets (atomically)."""
-    from .workbook import _store, gc_paused, save_workbook
+    from .workbook import _store, save_workbook
 
     store = _store(path)
     result = mpc_on_store(store, options, now, progress)
-    with gc_paused():  # saving a big table writes every cell: see workbook.gc_paused
-        save_workbook(store.wb, out_path or path)
+    save_workbook(store.wb, out_path or path)
     return result
 
 

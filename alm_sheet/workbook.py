@@ -224,7 +224,6 @@ def save_workbook(wb, target):
     The zip is built in memory and written in one go: a zip file open on a disk that fills up
     fails a second time when it is garbage-collected ('Exception ignored in ZipFile.__del__').
     """
-    import gc
     import sys
 
     from lxml.etree import SerialisationError
@@ -238,7 +237,8 @@ def save_workbook(wb, target):
     # writers fail again when collected: keep those echoes quiet, the error below says it once.
     sys.unraisablehook = lambda unraisable: None
     try:
-        wb.save(buffer)
+        with gc_paused():  # saving a big table writes every cell: see gc_paused
+            wb.save(buffer)
     except (OSError, SerialisationError) as exc:
         reason = getattr(exc, "strerror", None) or str(exc)
     finally:
@@ -308,8 +308,7 @@ def optimize_workbook(path, out_path=None, solver="cbc", now=None) -> Plan:
         _results_layout(store.wb.create_sheet(C.RESULTS_SHEET))  # deleted by the user: lay it out again
     plan = plan_store(store, solver, now)
     add_result_charts(store.wb, plan.n_hours)
-    with gc_paused():  # saving a big table writes every cell: see gc_paused
-        save_workbook(store.wb, out_path or path)
+    save_workbook(store.wb, out_path or path)
     return plan
 
 
